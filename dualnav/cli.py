@@ -1,0 +1,199 @@
+"""The ``dualnav`` command line: ``simulate`` (planar laws), ``run`` (robot), ``demo``.
+
+Exit status: 0 on a completed run (converged or not: that is in the metrics), 2 on a bad
+input with one line on standard error naming the key, the value and what was expected,
+130 when interrupted (the outputs gathered so far are still written, marked incomplete).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from dualnav.errors import DualnavError
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Progress:
+    """Progress on standard error for runs longer than a couple of seconds."""
+
+    def __init__(self, label: str, quiet: bool) -> None:
+        self.label = label
+        self.quiet = quiet
+        self.start = time.perf_counter()
+        self.shown = False
+        self.last = 0.0
+
+    def __call__(self, t: float, duration: float) -> None:
+        if self.quiet:
+            return
+        elapsed = time.perf_counter() - self.start
+        if elapsed < 2.0 or elapsed - self.last < 2.0:
+            return
+        self.last = elapsed
+        self.shown = True
+        fraction = t / duration if duration > 0 else 1.0
+        print(
+            f"{self.label}: t = {t:.2f} / {duration:g} s ({100 * fraction:.0f} %), "
+            f"{elapsed:.1f} s elapsed",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def _format_value(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, dict):
+        return "/".join(_format_value(v) for v in value.values())
+    return str(value)
+
+
+def format_metrics_table(metrics: dict[str, Any]) -> str:
+    """A plain-text table of the per-agent metrics, with the run summary above it."""
+    head = [f"{metrics['scenario']} ({metrics.get('law', '')}): status {metrics.get('status')}"]
+    summary = {k: metrics[k] for k in ("duration", "wall_time_s", "collision",
+                                       "constraint_violation") if k in metrics}
+    for key in ("ticks", "qp_failures", "min_joint_limit_margin", "min_hand_separation"):
+        if key in metrics:
+            summary[key] = metrics[key]
+    head.append("  " + ", ".join(f"{k} = {_format_value(v)}" for k, v in summary.items()))
+    agents = metrics.get("agents", {})
+    if not agents:
+        return "\n".join(head)
+    columns = ["agent"] + list(next(iter(agents.values())).keys())
+    labels = {"final_position_error": "pos err [m]", "final_heading_error": "head err [rad]",
+              "min_distance_to_agents": "min dist [m]", "min_obstacle_clearance": "min clear [m]",
+              "min_margin": "margin dmax/dmin/ang", "path_length": "path [m]"}
+    rows = [[labels.get(c, c) for c in columns]]
+    for name, values in agents.items():
+        rows.append([name] + [_format_value(values[c]) for c in columns[1:]])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]
+    lines = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths)) for r in rows]
+    return "\n".join(head + [lines[0], "-" * len(lines[0])] + lines[1:])
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from dualnav.control.builtin import builtin_names, resolve
+
+    if args.list:
+        print("\n".join(builtin_names("planar")))
+        return 0
+    if args.scenario is None:
+        raise DualnavError("simulate: give a scenario file or a built-in name (see --list)")
+    source, text = resolve("planar", args.scenario)
+    if args.print:
+        sys.stdout.write(text)
+        return 0
+    from dualnav.control.planar_run import run_planar
+
+    scenario_out = Path(args.out) if args.out else None
+    progress = _Progress(args.scenario, args.quiet)
+    metrics, out_dir = run_planar(source, text, scenario_out, progress=progress,
+                                  plot=not args.no_plot)
+    if not args.quiet:
+        print(format_metrics_table(metrics))
+        print(f"outputs: {out_dir}")
+    return EXIT_INTERRUPTED if metrics["status"] == "interrupted" else 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from dualnav.control.builtin import builtin_names, resolve
+
+    if args.list:
+        print("\n".join(builtin_names("robot")))
+        return 0
+    if args.scenario is None:
+        raise DualnavError("run: give a scenario file or a built-in name (see --list)")
+    source, text = resolve("robot", args.scenario)
+    if args.print:
+        sys.stdout.write(text)
+        return 0
+    from dualnav.control.robot_run import run_robot_scenario
+
+    progress = _Progress(args.scenario, args.quiet)
+    metrics, out_dir = run_robot_scenario(
+        source, text, Path(args.out) if args.out else None, html=args.html,
+        viewer=args.viewer, progress=progress, plot=not args.no_plot,
+    )
+    if not args.quiet:
+        print(format_metrics_table(metrics))
+        print(f"outputs: {out_dir}")
+        if args.html:
+            print(f"animation: {Path(out_dir) / 'animation.html'}")
+    return EXIT_INTERRUPTED if metrics.get("status") == "interrupted" else 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from dualnav.control.builtin import builtin_names
+
+    out = Path(args.out)
+    if "grasp" in builtin_names("robot"):
+        run_args = argparse.Namespace(scenario="grasp", out=str(out / "grasp"), html=True,
+                                      viewer=False, list=False, print=False, quiet=False,
+                                      no_plot=False)
+        return _cmd_run(run_args)
+    sim_args = argparse.Namespace(scenario="s0-fig1", out=str(out / "s0-fig1"), list=False,
+                                  print=False, quiet=False, no_plot=False)
+    return _cmd_simulate(sim_args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``dualnav``."""
+    parser = argparse.ArgumentParser(
+        prog="dualnav",
+        description="Decentralized navigation functions for dual-arm robots with fingers.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="run a planar scenario (agents only, no robot)")
+    sim.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name")
+    sim.add_argument("--out", help="output directory (default: out/NAME)")
+    sim.add_argument("--list", action="store_true", help="list the built-in scenarios")
+    sim.add_argument("--print", action="store_true", help="print the scenario's TOML")
+    sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    sim.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    sim.set_defaults(func=_cmd_simulate)
+
+    run = sub.add_parser("run", help="run a robot scenario through the QP")
+    run.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name")
+    run.add_argument("--out", help="output directory (default: out/NAME)")
+    run.add_argument("--html", action="store_true", help="write animation.html (meshcat)")
+    run.add_argument("--viewer", action="store_true", help="show the run in a live meshcat window")
+    run.add_argument("--list", action="store_true", help="list the built-in scenarios")
+    run.add_argument("--print", action="store_true", help="print the scenario's TOML")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    run.set_defaults(func=_cmd_run)
+
+    demo = sub.add_parser("demo", help="run the main demonstration and print its metrics")
+    demo.add_argument("--out", default="out", help="output directory (default: out)")
+    demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``dualnav`` command; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except DualnavError as exc:
+        print(f"dualnav: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("dualnav: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,103 @@
+"""Writing a planar run's outputs: ``trajectory.csv`` and ``metrics.json`` (SCENARIOS.md §1)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dualnav.control.planar_scenario import PlanarScenario
+from dualnav.control.planar_simulator import PlanarResult
+from dualnav.navigation.core import wrap_angle
+
+
+def trajectory_columns(scenario: PlanarScenario) -> list[str]:
+    """The CSV header: ``t``, then per agent its state, ``phi`` and control columns."""
+    columns = ["t"]
+    for name in scenario.names:
+        if scenario.law == "fingers":
+            columns += [f"{name}.x", f"{name}.y", f"{name}.phi", f"{name}.ux", f"{name}.uy"]
+        elif scenario.law == "dynamic":
+            columns += [f"{name}.x", f"{name}.y", f"{name}.theta", f"{name}.v", f"{name}.phi",
+                        f"{name}.u", f"{name}.omega"]
+        else:
+            columns += [f"{name}.x", f"{name}.y", f"{name}.theta", f"{name}.phi", f"{name}.u",
+                        f"{name}.omega"]
+    return columns
+
+
+def trajectory_table(result: PlanarResult) -> np.ndarray:
+    """The CSV body as an array ``(T, columns)`` in the order of :func:`trajectory_columns`."""
+    t_count, n, dim = result.states.shape
+    per_agent = np.concatenate(
+        [result.states, result.phi[:, :, None], result.controls], axis=2
+    ).reshape(t_count, n * (dim + 3))
+    return np.concatenate([result.times[:, None], per_agent], axis=1)
+
+
+def write_trajectory(path: Path, scenario: PlanarScenario, result: PlanarResult) -> None:
+    """Write ``trajectory.csv`` with full-precision floats (``repr``)."""
+    table = trajectory_table(result)
+    lines = [",".join(trajectory_columns(scenario))]
+    lines += [",".join(map(repr, row)) for row in table.tolist()]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def planar_metrics(scenario: PlanarScenario, result: PlanarResult) -> dict[str, Any]:
+    """The ``metrics.json`` content of a planar run (SCENARIOS.md §1)."""
+    tracker = result.tracker
+    agents: dict[str, Any] = {}
+    collision = result.status == "collision"
+    violation = False
+    final_states = result.states[-1]
+    final_goals = result.goals[-1]
+    for i, agent in enumerate(scenario.agents):
+        error = float(np.linalg.norm(final_states[i, :2] - final_goals[i, :2]))
+        heading = None
+        if scenario.law != "fingers":
+            heading = abs(wrap_angle(float(final_states[i, 2] - final_goals[i, 2])))
+        min_agents = _finite_or_none(float(tracker.min_agent_distance[i]))
+        min_obstacle = _finite_or_none(float(tracker.min_obstacle_clearance[i]))
+        if (min_agents is not None and min_agents <= 0) or (
+            min_obstacle is not None and min_obstacle <= 0
+        ):
+            collision = True
+        margin = None
+        if scenario.law == "fingers":
+            d_max, d_min, angle = (float(x) for x in tracker.min_margin[i])
+            margin = {"d_max": d_max, "d_min": d_min, "angle": angle}
+            violation = violation or min(d_max, d_min, angle) < 0
+        agents[agent.name] = {
+            "final_position_error": error,
+            "final_heading_error": heading,
+            "min_distance_to_agents": min_agents,
+            "min_obstacle_clearance": min_obstacle,
+            "min_margin": margin,
+            "path_length": float(tracker.path_length[i]),
+        }
+    return {
+        "scenario": scenario.name,
+        "law": scenario.law,
+        "duration": scenario.duration,
+        "simulated_time": float(result.times[-1]) if result.times.size else 0.0,
+        "wall_time_s": round(result.wall_time_s, 3),
+        "status": result.status,
+        "complete": result.status == "completed",
+        "message": result.message,
+        "steps": result.steps,
+        "collision": collision,
+        "constraint_violation": violation,
+        "agents": agents,
+    }
+
+
+def write_metrics(path: Path, metrics: dict[str, Any]) -> None:
+    """Write ``metrics.json`` (indented, keys in a stable order)."""
+    path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")

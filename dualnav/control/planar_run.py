@@ -1,0 +1,39 @@
+"""One planar run from a scenario to its output files (``dualnav simulate``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from dualnav.control.planar_outputs import planar_metrics, write_metrics, write_trajectory
+from dualnav.control.planar_scenario import load_planar_scenario
+from dualnav.control.planar_simulator import ProgressCallback, simulate_planar
+
+
+def run_planar(
+    source: str,
+    text: str,
+    out_dir: Path | None = None,
+    progress: ProgressCallback | None = None,
+    plot: bool = True,
+) -> tuple[dict[str, Any], Path]:
+    """Load, simulate and write ``trajectory.csv``, ``metrics.json`` and ``plot.png``.
+
+    The outputs are written also when the run stopped early (collision, Ctrl-C); then
+    ``metrics["status"]`` says why and ``metrics["complete"]`` is false.
+
+    Returns:
+        The metrics and the output directory.
+    """
+    scenario = load_planar_scenario(source, text)
+    out = out_dir if out_dir is not None else Path("out") / scenario.name
+    out.mkdir(parents=True, exist_ok=True)
+    result = simulate_planar(scenario, progress=progress)
+    metrics = planar_metrics(scenario, result)
+    write_trajectory(out / "trajectory.csv", scenario, result)
+    write_metrics(out / "metrics.json", metrics)
+    if plot:
+        from dualnav.viz.planar_plot import plot_planar
+
+        plot_planar(scenario, result, out / "plot.png")
+    return metrics, out

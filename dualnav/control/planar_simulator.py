@@ -1,0 +1,455 @@
+r"""Closed-loop simulation of the planar laws (SCENARIOS.md §1, ``dualnav simulate``).
+
+Integration methods, chosen per law:
+
+* **§A nonholonomic and §B fingers (stateless laws): explicit Euler with a displacement
+  limit.** Each step recomputes every agent's control at the current state and takes
+  ``h = min(time to the next output sample, d_max/|v|, rot_max/|omega|)``, the method of
+  EQUATIONS.md §V-A (<= 1 mm, <= 0.01 rad). Law (7) switches sign on the surface S = 0 and
+  between the two branches of (7b); the displacement limit bounds each chattering step, so
+  a sliding motion costs steps of bounded size and never blows up. A step whose end state
+  leaves the free space (a factor of the navigation function <= 0) is rejected and halved:
+  the simulated agents never cross an obstacle or a finger constraint. The step ends
+  exactly on every output time, where the logged control is the law at the logged state.
+* **§C dynamic (stateful law): sample and hold at the control period ``dt``**, as on a
+  robot. At each sample the law is evaluated, with :math:`\dot\theta_{nh}` the backward
+  difference of the sampled :math:`\theta_{nh}` (§C.3); over the period the velocity
+  equation :math:`\dot v = -a v + b` is integrated exactly (it is stiff: a = |S|+M+g ~ 200/s),
+  for R0 with the set-valued sgn(v) (v stops at 0 and stays there), and the position by
+  sub-steps of at most the displacement limit.
+
+Every run returns what it gathered so far, also when it stopped early (collision, Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dualnav.control.planar_scenario import PlanarScenario
+from dualnav.errors import ConstraintViolation
+from dualnav.navigation.core import wrap_angle
+
+ProgressCallback = Callable[[float, float], None]
+
+_MAX_HALVINGS = 60
+
+
+@dataclass
+class PlanarResult:
+    """What a planar run produced.
+
+    Attributes:
+        times: output sample times [s], shape ``(T,)``.
+        states: agent states at the samples, shape ``(T, N, 2 | 3 | 4)``.
+        phi: navigation function values, shape ``(T, N)``.
+        controls: control inputs at the samples, shape ``(T, N, 2)``: (u, omega) or (ux, uy).
+        goals: the agents' goals at the samples, shape ``(T, N, 2 | 3)``.
+        status: ``"completed"``, ``"collision"`` or ``"interrupted"``.
+        message: why a run stopped early.
+        steps: number of integrator steps.
+        wall_time_s: wall time of the run [s].
+        tracker: running minima and path lengths measured at every step.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    phi: np.ndarray
+    controls: np.ndarray
+    goals: np.ndarray
+    status: str
+    message: str
+    steps: int
+    wall_time_s: float
+    tracker: MinimaTracker
+
+
+@dataclass
+class MinimaTracker:
+    """Minima over every integrator step: distances, clearances, finger margins, path length."""
+
+    scenario: PlanarScenario
+    law: Any
+    min_agent_distance: np.ndarray = field(init=False)
+    min_obstacle_clearance: np.ndarray = field(init=False)
+    min_margin: np.ndarray = field(init=False)  # (N, 3): d_max, d_min, angle
+    path_length: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.scenario.agents)
+        self.min_agent_distance = np.full(n, np.inf)
+        self.min_obstacle_clearance = np.full(n, np.inf)
+        self.min_margin = np.full((n, 3), np.inf)
+        self.path_length = np.zeros(n)
+        self._radii = np.array([a.radius for a in self.scenario.agents])
+        self._centers = np.array([o.center for o in self.scenario.obstacles]).reshape(-1, 2)
+        self._obstacle_radii = np.array([o.radius for o in self.scenario.obstacles])
+
+    def update(self, positions: np.ndarray, previous: np.ndarray | None) -> None:
+        """Fold in the agents' positions ``(N, 2)`` after a step from ``previous``."""
+        n = positions.shape[0]
+        if previous is not None:
+            self.path_length += np.linalg.norm(positions - previous, axis=1)
+        if n > 1:
+            diff = positions[:, None, :] - positions[None, :, :]
+            dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+            dist -= self._radii[:, None] + self._radii[None, :]
+            np.fill_diagonal(dist, np.inf)
+            np.minimum(self.min_agent_distance, dist.min(axis=1), out=self.min_agent_distance)
+        if self._centers.shape[0]:
+            diff = positions[:, None, :] - self._centers[None, :, :]
+            clearance = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) - self._obstacle_radii
+            np.minimum(
+                self.min_obstacle_clearance, clearance.min(axis=1), out=self.min_obstacle_clearance
+            )
+        if self.scenario.law == "fingers":
+            for i in range(n):
+                m = self.law.margins(i, positions[i])
+                row = self.min_margin[i]
+                row[0] = min(row[0], m.d_max)
+                row[1] = min(row[1], m.d_min)
+                row[2] = min(row[2], m.angle)
+
+
+class _Recorder:
+    """Preallocated output arrays, one row per output sample."""
+
+    def __init__(self, n_rows: int, n_agents: int, state_dim: int, goal_dim: int) -> None:
+        self.times = np.zeros(n_rows)
+        self.states = np.zeros((n_rows, n_agents, state_dim))
+        self.phi = np.zeros((n_rows, n_agents))
+        self.controls = np.zeros((n_rows, n_agents, 2))
+        self.goals = np.zeros((n_rows, n_agents, goal_dim))
+        self.rows = 0
+
+    def add(self, t: float, states: np.ndarray, phi: list[float], controls: np.ndarray,
+            goals: np.ndarray) -> None:
+        r = self.rows
+        self.times[r] = t
+        self.states[r] = states
+        self.phi[r] = phi
+        self.controls[r] = controls
+        self.goals[r] = goals
+        self.rows += 1
+
+
+def _output_times(duration: float, dt: float) -> np.ndarray:
+    n = int(math.floor(duration / dt + 1e-9))
+    times = dt * np.arange(n + 1)
+    if duration - times[-1] > 1e-9 * max(1.0, duration):
+        times = np.append(times, duration)
+    return times
+
+
+def simulate_planar(
+    scenario: PlanarScenario,
+    progress: ProgressCallback | None = None,
+    duration: float | None = None,
+) -> PlanarResult:
+    """Run ``scenario`` and return its samples; Ctrl-C stops early with what was gathered.
+
+    Args:
+        scenario: a validated planar scenario.
+        progress: called as ``progress(t, duration)`` about every 0.5 s of wall time.
+        duration: override of the scenario's duration [s].
+    """
+    run = _LAW_RUNNERS[scenario.law](scenario, duration or scenario.duration, progress)
+    return run.execute()
+
+
+class _Run:
+    """Shared bookkeeping of one planar run."""
+
+    state_dim = 3
+    goal_dim = 3
+
+    def __init__(self, scenario: PlanarScenario, duration: float,
+                 progress: ProgressCallback | None) -> None:
+        self.scenario = scenario
+        self.law = scenario.build_law()
+        self.duration = duration
+        self.times = _output_times(duration, scenario.dt)
+        self.n = len(scenario.agents)
+        self.recorder = _Recorder(len(self.times), self.n, self.state_dim, self.goal_dim)
+        self.tracker = MinimaTracker(scenario, self.law)
+        self.progress = progress
+        self.steps = 0
+        self.status = "completed"
+        self.message = ""
+        self._last_progress = time.perf_counter()
+
+    def execute(self) -> PlanarResult:
+        start = time.perf_counter()
+        try:
+            self.loop()
+        except KeyboardInterrupt:
+            self.status = "interrupted"
+            self.message = "interrupted by the user (Ctrl-C)"
+        wall = time.perf_counter() - start
+        r = self.recorder.rows
+        return PlanarResult(
+            times=self.recorder.times[:r], states=self.recorder.states[:r],
+            phi=self.recorder.phi[:r], controls=self.recorder.controls[:r],
+            goals=self.recorder.goals[:r], status=self.status, message=self.message,
+            steps=self.steps, wall_time_s=wall, tracker=self.tracker,
+        )
+
+    def report(self, t: float) -> None:
+        if self.progress is None:
+            return
+        now = time.perf_counter()
+        if now - self._last_progress >= 0.5:
+            self._last_progress = now
+            self.progress(t, self.duration)
+
+    def loop(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class _SteppedRun(_Run):
+    """Euler with a displacement limit for the stateless laws §A and §B."""
+
+    def evaluate(self, states: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        """Controls ``(N, 2)`` and phi of every agent; raises ConstraintViolation outside."""
+        raise NotImplementedError
+
+    def goals(self, states: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def step(self, states: np.ndarray, controls: np.ndarray, h: float) -> np.ndarray:
+        raise NotImplementedError
+
+    def step_limit(self, states: np.ndarray, controls: np.ndarray) -> float:
+        raise NotImplementedError
+
+    def loop(self) -> None:
+        states = self.scenario.start_states()
+        controls, phi = self.evaluate(states)
+        self.tracker.update(states[:, :2], None)
+        t = 0.0
+        self.recorder.add(0.0, states, phi, controls, self.goals(states))
+        for target in self.times[1:]:
+            while t < target:
+                h = min(float(target - t), self.step_limit(states, controls))
+                for _ in range(_MAX_HALVINGS):
+                    candidate = self.step(states, controls, h)
+                    try:
+                        new_controls, new_phi = self.evaluate(candidate)
+                        break
+                    except ConstraintViolation:
+                        h *= 0.5
+                else:
+                    self.status = "collision"
+                    self.message = f"no step keeps the agents in the free space at t = {t:.6g} s"
+                    return
+                self.tracker.update(candidate[:, :2], states[:, :2])
+                states, controls, phi = candidate, new_controls, new_phi
+                t = float(target) if target - (t + h) < 1e-12 else t + h
+                self.steps += 1
+                self.report(t)
+            self.recorder.add(float(target), states, phi, controls, self.goals(states))
+
+
+class _NonholonomicRun(_SteppedRun):
+    state_dim = 3
+    goal_dim = 3
+
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        opts = self.scenario.integrator
+        self.max_disp = opts.max_displacement or 1e-3
+        self.max_rot = opts.max_rotation
+
+    def evaluate(self, states: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        controls = np.empty((self.n, 2))
+        phi = [0.0] * self.n
+        for i in range(self.n):
+            c = self.law.control(i, states)
+            controls[i, 0] = c.u
+            controls[i, 1] = c.omega
+            phi[i] = c.phi
+        return controls, phi
+
+    def goals(self, states: np.ndarray) -> np.ndarray:
+        return np.array([self.law.goal(i, states) for i in range(self.n)])
+
+    def step_limit(self, states: np.ndarray, controls: np.ndarray) -> float:
+        speed = float(np.max(np.abs(controls[:, 0])))
+        rate = float(np.max(np.abs(controls[:, 1])))
+        return min(self.max_disp / speed if speed > 0 else math.inf,
+                   self.max_rot / rate if rate > 0 else math.inf)
+
+    def step(self, states: np.ndarray, controls: np.ndarray, h: float) -> np.ndarray:
+        out = states.copy()
+        theta = states[:, 2]
+        out[:, 0] += h * controls[:, 0] * np.cos(theta)
+        out[:, 1] += h * controls[:, 0] * np.sin(theta)
+        out[:, 2] = [wrap_angle(a) for a in theta + h * controls[:, 1]]
+        return out
+
+
+class _FingerRun(_SteppedRun):
+    state_dim = 2
+    goal_dim = 2
+
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        d_max = min(a.sector.d_max for a in self.scenario.agents if a.sector is not None)
+        self.max_disp = self.scenario.integrator.max_displacement or 1e-3 * d_max
+        self._goals = np.array([a.goal for a in self.scenario.agents], dtype=float)
+
+    def evaluate(self, states: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        controls = np.empty((self.n, 2))
+        phi = [0.0] * self.n
+        for i in range(self.n):
+            value = self.law.evaluate(i, states)
+            controls[i] = -self.law.params.K * value.gradient
+            phi[i] = value.phi
+        return controls, phi
+
+    def goals(self, states: np.ndarray) -> np.ndarray:
+        return self._goals
+
+    def step_limit(self, states: np.ndarray, controls: np.ndarray) -> float:
+        speed = float(np.max(np.linalg.norm(controls, axis=1)))
+        return self.max_disp / speed if speed > 0 else math.inf
+
+    def step(self, states: np.ndarray, controls: np.ndarray, h: float) -> np.ndarray:
+        return states + h * controls
+
+
+class _DynamicRun(_Run):
+    """Sample and hold at ``dt`` with exact velocity integration (module docstring)."""
+
+    state_dim = 4
+    goal_dim = 3
+
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        from dualnav.navigation.dynamic import ThetaNhRate
+
+        self.rates = [ThetaNhRate() for _ in range(self.n)]
+        self.max_disp = self.scenario.integrator.max_displacement or 1e-3
+        self.reading = self.law.params.reading
+        self._goals = np.array([a.goal for a in self.scenario.agents], dtype=float)
+        self._radii = np.array([a.radius for a in self.scenario.agents], dtype=float)
+        self._r_w = self.law.params.workspace_radius
+
+    def sample(self, states: np.ndarray) -> list[Any]:
+        positions = states[:, :2]
+        out = []
+        for i in range(self.n):
+            rate = self.rates[i].update(self.law.theta_nh(i, positions), self.scenario.dt)
+            out.append(self.law.control(i, states, rate))
+        return out
+
+    def loop(self) -> None:
+        states = self.scenario.start_states()
+        self.tracker.update(states[:, :2], None)
+        for row, t in enumerate(self.times):
+            try:
+                controls = self.sample(states)
+            except ConstraintViolation as exc:
+                self.status = "collision"
+                self.message = f"at t = {t:.6g} s: {exc}"
+                return
+            self.recorder.add(
+                float(t), states, [c.phi for c in controls],
+                np.array([[c.u, c.omega] for c in controls]), self._goals,
+            )
+            if row + 1 == len(self.times):
+                return
+            period = float(self.times[row + 1] - t)
+            states = self.hold(states, controls, period)
+            if self.status != "completed":
+                return
+            self.report(float(t))
+
+    def hold(self, states: np.ndarray, controls: list[Any], period: float) -> np.ndarray:
+        """Integrate one control period with the control held (velocity exactly)."""
+        v = states[:, 3].copy()
+        a = np.array([c.damping for c in controls])
+        b = np.array([c.drive for c in controls])
+        omega = np.array([c.omega for c in controls])
+        v_inf = np.where(a > 0, b / np.where(a > 0, a, 1.0), 0.0)
+        speed_bound = float(np.max(np.maximum(np.abs(v), np.abs(v_inf)) + np.abs(b) * period))
+        n_sub = max(1, math.ceil(speed_bound * period / self.max_disp),
+                    math.ceil(float(np.max(np.abs(omega))) * period / 0.01))
+        tau = period / n_sub
+        x = states.copy()
+        for _ in range(n_sub):
+            v_new, distance = self._velocity_step(x[:, 3], a, b, tau)
+            heading = x[:, 2] + 0.5 * tau * omega
+            previous = x[:, :2].copy()
+            x[:, 0] += distance * np.cos(heading)
+            x[:, 1] += distance * np.sin(heading)
+            x[:, 2] = [wrap_angle(th) for th in x[:, 2] + tau * omega]
+            x[:, 3] = v_new
+            self.steps += 1
+            self.tracker.update(x[:, :2], previous)
+            if not self._free(x[:, :2]):
+                self.status = "collision"
+                self.message = "two agents collided or an agent left the workspace"
+                return x
+        return x
+
+    def _velocity_step(self, v: np.ndarray, a: np.ndarray, b: np.ndarray,
+                       tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """Exact solution of v' = -a v + b over tau, and the distance travelled."""
+        v_new = np.empty_like(v)
+        dist = np.empty_like(v)
+        for i in range(v.size):
+            ai, vi = float(a[i]), float(v[i])
+            if self.reading == "R0":
+                # b = -c sgn(v) with c >= 0; sgn is set-valued at 0: v = 0 stays 0.
+                c = abs(float(b[i]))
+                if vi == 0.0:
+                    v_new[i], dist[i] = 0.0, 0.0
+                    continue
+                s = 1.0 if vi > 0 else -1.0
+                speed = abs(vi)
+                if ai > 0:
+                    t_stop = math.log1p(ai * speed / c) / ai if c > 0 else math.inf
+                    t_run = min(tau, t_stop)
+                    k = c / ai
+                    e = math.exp(-ai * t_run)
+                    new_speed = 0.0 if t_run >= t_stop else (speed + k) * e - k
+                    travelled = (speed + k) * (1 - e) / ai - k * t_run
+                else:
+                    t_stop = speed / c if c > 0 else math.inf
+                    t_run = min(tau, t_stop)
+                    new_speed = max(0.0, speed - c * t_run)
+                    travelled = speed * t_run - 0.5 * c * t_run * t_run
+                v_new[i], dist[i] = s * max(new_speed, 0.0), s * max(travelled, 0.0)
+                continue
+            bi = float(b[i])
+            if ai > 0:
+                v_inf = bi / ai
+                e = math.exp(-ai * tau)
+                v_new[i] = v_inf + (vi - v_inf) * e
+                dist[i] = v_inf * tau + (vi - v_inf) * (-math.expm1(-ai * tau)) / ai
+            else:
+                v_new[i] = vi + bi * tau
+                dist[i] = vi * tau + 0.5 * bi * tau * tau
+        return v_new, dist
+
+    def _free(self, positions: np.ndarray) -> bool:
+        if np.any(np.einsum("ij,ij->i", positions, positions) >= self._r_w**2):
+            return False
+        diff = positions[:, None, :] - positions[None, :, :]
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+        limit = self._radii[:, None] + self._radii[None, :]
+        np.fill_diagonal(dist, np.inf)
+        return bool(np.all(dist > limit))
+
+
+_LAW_RUNNERS: dict[str, type[_Run]] = {
+    "nonholonomic": _NonholonomicRun,
+    "fingers": _FingerRun,
+    "dynamic": _DynamicRun,
+}

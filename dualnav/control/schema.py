@@ -1,0 +1,186 @@
+"""Strict reading of TOML tables: every error names the key, the value and what was expected.
+
+Scenario files are written by hand, so a typo must not pass silently: unknown keys are
+errors, numbers must be finite, and each message gives the dotted path of the key
+(``agents[1].start``) so that the user can find it in the file.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from dualnav.errors import ScenarioError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+_MISSING = object()
+
+
+def read_toml(path: Path | str) -> dict[str, Any]:
+    """Parse a TOML file; a missing file or a syntax error becomes a :class:`ScenarioError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the file ({exc})") from exc
+    return parse_toml(text, str(path))
+
+
+def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
+    """Parse TOML text; a syntax error becomes a one-line :class:`ScenarioError`."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: TOML syntax error: {exc}") from exc
+
+
+def describe(value: Any) -> str:
+    """A short rendering of ``value`` for messages."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class Table:
+    """A TOML table being read, remembering its dotted path and which keys were used."""
+
+    def __init__(self, data: Any, path: str) -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(f"{path or 'file'} = {describe(data)}: expected a table")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def key_path(self, key: str) -> str:
+        """The dotted path of ``key`` in this table."""
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key: str) -> bool:
+        """Whether ``key`` is present."""
+        return key in self.data
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        """The value of ``key`` as parsed, or ``default``; missing and no default is an error."""
+        self.used.add(key)
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            raise ScenarioError(f"{self.key_path(key)} is missing: it is required")
+        return default
+
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        minimum: float | None = None,
+        maximum: float | None = None,
+        exclusive_minimum: float | None = None,
+        exclusive_maximum: float | None = None,
+        unit: str = "",
+    ) -> float:
+        """A finite number within the given bounds."""
+        value = self.raw(key, default)
+        return check_number(
+            value,
+            self.key_path(key),
+            minimum=minimum,
+            maximum=maximum,
+            exclusive_minimum=exclusive_minimum,
+            exclusive_maximum=exclusive_maximum,
+            unit=unit,
+        )
+
+    def string(self, key: str, default: Any = _MISSING, choices: Iterable[str] | None = None) -> str:
+        """A string, optionally one of ``choices``."""
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise ScenarioError(f"{self.key_path(key)} = {describe(value)}: expected a string")
+        if choices is not None:
+            choices = list(choices)
+            if value not in choices:
+                raise ScenarioError(
+                    f"{self.key_path(key)} = {value!r}: expected one of "
+                    + ", ".join(repr(c) for c in choices)
+                )
+        return value
+
+    def vector(self, key: str, length: int, default: Any = _MISSING, unit: str = "") -> list[float]:
+        """A list of ``length`` finite numbers."""
+        value = self.raw(key, default)
+        return check_vector(value, self.key_path(key), length, unit)
+
+    def table(self, key: str, default: Any = _MISSING) -> Table:
+        """A sub-table."""
+        value = self.raw(key, default)
+        return Table(value, self.key_path(key))
+
+    def array_of_tables(self, key: str) -> list[Table]:
+        """An array of tables (``[[agents]]``); missing means empty."""
+        value = self.raw(key, [])
+        if not isinstance(value, list):
+            raise ScenarioError(
+                f"{self.key_path(key)} = {describe(value)}: expected an array of tables"
+            )
+        return [Table(item, f"{self.key_path(key)}[{i}]") for i, item in enumerate(value)]
+
+    def finish(self, allowed: Iterable[str] | None = None) -> None:
+        """Reject keys that were not read (typos), listing the keys that are allowed."""
+        allowed_set = set(allowed) if allowed is not None else self.used
+        unknown = [k for k in self.data if k not in allowed_set]
+        if unknown:
+            raise ScenarioError(
+                f"{self.key_path(unknown[0])}: unknown key; expected one of "
+                + ", ".join(sorted(allowed_set))
+            )
+
+
+def check_number(
+    value: Any,
+    where: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    exclusive_minimum: float | None = None,
+    exclusive_maximum: float | None = None,
+    unit: str = "",
+) -> float:
+    """``value`` as a finite float within bounds, or a :class:`ScenarioError` naming ``where``."""
+    suffix = f" [{unit}]" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} = {describe(value)}: expected a number{suffix}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ScenarioError(f"{where} = {describe(value)}: expected a finite number{suffix}")
+    if minimum is not None and number < minimum:
+        raise ScenarioError(f"{where} = {describe(value)}: expected a number >= {minimum:g}{suffix}")
+    if exclusive_minimum is not None and number <= exclusive_minimum:
+        raise ScenarioError(
+            f"{where} = {describe(value)}: expected a number > {exclusive_minimum:g}{suffix}"
+        )
+    if maximum is not None and number > maximum:
+        raise ScenarioError(f"{where} = {describe(value)}: expected a number <= {maximum:g}{suffix}")
+    if exclusive_maximum is not None and number >= exclusive_maximum:
+        raise ScenarioError(
+            f"{where} = {describe(value)}: expected a number < {exclusive_maximum:g}{suffix}"
+        )
+    return number
+
+
+def check_vector(value: Any, where: str, length: int, unit: str = "") -> list[float]:
+    """``value`` as a list of ``length`` finite floats."""
+    if not isinstance(value, list):
+        raise ScenarioError(f"{where} = {describe(value)}: expected a list of {length} numbers")
+    if len(value) != length:
+        raise ScenarioError(
+            f"{where} = {describe(value)}: expected {length} numbers, got {len(value)}"
+        )
+    return [check_number(v, f"{where}[{i}]", unit=unit) for i, v in enumerate(value)]

@@ -1,0 +1,103 @@
+r"""A follower's moving goal: an affine map of another agent's pose (EQUATIONS.md §A.3).
+
+A follower :math:`f` of the agent :math:`l` aims at
+
+.. math::
+
+    p_{df}(p_l) = M_f\,p_l + b_f, \qquad \text{angle component wrapped to } (-\pi, \pi],
+
+the "general formation" of EQUATIONS.md §A.3. The paper's mirror formation (§A.9) is
+``M = diag(-1, 1, -1)``, ``b = [0, 0, -pi]``, that is :math:`p_{d2} = [-x_1, y_1, -(\theta_1+\pi)]`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dualnav.errors import InvalidParameter
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)  # arrays have no == / hash; compare by identity
+class Formation:
+    r"""The goal :math:`p_{df} = M\,p_l + b` of a follower, angle wrapped (§A.3).
+
+    Attributes:
+        leader: index of the agent followed (>= 0).
+        matrix: :math:`M`, shape ``(3, 3)``, finite.
+        offset: :math:`b` [m, m, rad], shape ``(3,)``, finite.
+    """
+
+    leader: int
+    matrix: FloatArray
+    offset: FloatArray
+    _rows: tuple[tuple[float, float, float], ...] = field(
+        init=False, repr=False, compare=False
+    )
+    _b: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.leader, bool) or not isinstance(self.leader, (int, np.integer)):
+            raise InvalidParameter(
+                f"formation leader = {self.leader!r}: expected an agent index (int >= 0)"
+            )
+        if self.leader < 0:
+            raise InvalidParameter(
+                f"formation leader = {self.leader!r}: expected an agent index (int >= 0)"
+            )
+        matrix = _finite_array(self.matrix, (3, 3), "formation matrix")
+        offset = _finite_array(self.offset, (3,), "formation offset")
+        object.__setattr__(self, "leader", int(self.leader))
+        object.__setattr__(self, "matrix", matrix)
+        object.__setattr__(self, "offset", offset)
+        # Python floats for the hot path: math on scalars beats 3x3 numpy products.
+        object.__setattr__(self, "_rows", tuple(tuple(map(float, row)) for row in matrix))
+        object.__setattr__(self, "_b", tuple(map(float, offset)))
+
+    def goal(self, leader_pose: ArrayLike) -> FloatArray:
+        r"""The follower's goal :math:`p_{df}(p_l)` [m, m, rad], shape ``(3,)`` (§A.3).
+
+        Args:
+            leader_pose: :math:`p_l = [x, y, \theta]` of the agent followed, shape ``(3,)``.
+        """
+        pose = np.asarray(leader_pose, dtype=float)
+        if pose.shape != (3,):
+            raise InvalidParameter(
+                f"leader pose has shape {pose.shape}: expected (3,) = [x, y, theta]"
+            )
+        return np.array(self.goal_tuple(float(pose[0]), float(pose[1]), float(pose[2])))
+
+    def goal_tuple(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+        """:meth:`goal` on scalars, for the control loop; returns ``(x_d, y_d, theta_d)``."""
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = self._rows
+        b0, b1, b2 = self._b
+        angle = math.remainder(m20 * x + m21 * y + m22 * theta + b2, 2.0 * math.pi)
+        if angle == -math.pi:
+            angle = math.pi
+        return (m00 * x + m01 * y + m02 * theta + b0, m10 * x + m11 * y + m12 * theta + b1, angle)
+
+    @classmethod
+    def mirror_y_axis(cls, leader: int) -> Formation:
+        r"""The paper's formation: mirror the leader in the y-axis, facing it (§A.9).
+
+        :math:`p_{df} = [-x_l,\ y_l,\ -(\theta_l+\pi)]`.
+        """
+        return cls(leader, np.diag([-1.0, 1.0, -1.0]), np.array([0.0, 0.0, -math.pi]))
+
+
+def _finite_array(value: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameter(f"{what} = {value!r}: expected numbers of shape {shape}") from exc
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise InvalidParameter(
+            f"{what} = {value!r} (shape {array.shape}): expected finite numbers of shape {shape}"
+        )
+    array.setflags(write=False)
+    return array
