@@ -115,4 +115,5 @@ def navigation_function(
         weight = math.exp(log_b - log_b_m[m] - big_l)
         if weight != 0.0:
             gradient = gradient - (scale * weight) * np.asarray(factor_gradients[m], dtype=float)
-    return NavigationValue(goal_term * c, c * gradient, log_b)
+    # exp(ln N - L/k) <= 1 by construction (L >= k ln N); N * c can round above 1.
+    return NavigationValue(math.exp(log_n - big_l / k), c * gradient, log_b)

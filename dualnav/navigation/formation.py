@@ -13,6 +13,7 @@ the "general formation" of EQUATIONS.md §A.3. The paper's mirror formation (§A
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -90,6 +91,24 @@ class Formation:
         return cls(leader, np.diag([-1.0, 1.0, -1.0]), np.array([0.0, 0.0, -math.pi]))
 
 
+def check_formation_chains(formations: Sequence[Formation | None], names: Sequence[str]) -> None:
+    """Raise :class:`InvalidParameter` if following leaders from some agent comes back to it.
+
+    Each chain of followers must end at an agent with a static goal; a cycle has no anchor.
+    """
+    for start in range(len(formations)):
+        chain, i = [start], start
+        while (form := formations[i]) is not None:
+            i = form.leader
+            if i in chain:
+                loop = " -> ".join(f"'{names[j]}'" for j in chain + [i])
+                raise InvalidParameter(
+                    f"formations form a cycle {loop}: expected every chain of followers to end "
+                    "at an agent with a static goal"
+                )
+            chain.append(i)
+
+
 def _finite_array(value: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
     try:
         array = np.array(value, dtype=float)
@@ -97,7 +116,8 @@ def _finite_array(value: ArrayLike, shape: tuple[int, ...], what: str) -> FloatA
         raise InvalidParameter(f"{what} = {value!r}: expected numbers of shape {shape}") from exc
     if array.shape != shape or not np.all(np.isfinite(array)):
         raise InvalidParameter(
-            f"{what} = {value!r} (shape {array.shape}): expected finite numbers of shape {shape}"
+            f"{what} = {array.tolist()} (shape {array.shape}): expected finite numbers of "
+            f"shape {shape}"
         )
     array.setflags(write=False)
     return array

@@ -10,7 +10,8 @@ Each agent :math:`i` with pose :math:`p_i=[x_i,y_i,\theta_i]` follows (§A.1)
     \gamma_i = \|p_i - p_{di}\|_\lambda^2
         + K_c \sum_{f \text{ follows } i} \|p_{df}(p_i) - p_f\|_\lambda^2       \quad (§A.2, §A.3),
 
-    H_{nh,i} = \varepsilon_{nh} + h\,\eta_i^2,\quad \eta_i = (q_i - q_{di})\cdot n_{di}  \quad (§A.4),
+    H_{nh,i} = \varepsilon_{nh} + h\,\eta_i^2,\quad
+        \eta_i = (q_i - q_{di})\cdot n_{di}                                      \quad (§A.4),
 
     G_i = \prod_{j\ne i}\big(\|q_i-q_j\|^2-(r_i+r_j)^2\big)
           \prod_o\big(\|q_i-c_o\|^2-(r_o+r_i)^2\big)                           \quad (§A.5),
@@ -36,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import ConstraintViolation, InvalidParameter
 from dualnav.navigation.core import NavigationValue, navigation_function
-from dualnav.navigation.formation import Formation
+from dualnav.navigation.formation import Formation, check_formation_chains
 from dualnav.navigation.obstacles import CircleObstacle
 
 __all__ = ["Formation", "NonholonomicControl", "NonholonomicNavigation", "NonholonomicParams"]
@@ -132,7 +133,8 @@ class NonholonomicControl:
         Delta: :math:`\Delta_i=K_\omega\phi_\theta\langle\theta_{nh}-\theta_i\rangle-|S_i|Z_i`,
             the own :math:`\dot\phi_i` under the tracking branch.
         theta_nh: :math:`\theta_{nh,i}` [rad], absolute.
-        branch: ``"track"`` (:math:`\Delta_i<0`) or ``"descend"`` (:math:`\omega=-K_\omega\phi_\theta`).
+        branch: ``"track"`` (:math:`\Delta_i<0`) or ``"descend"``
+            (:math:`\omega_i=-K_\omega\phi_\theta`).
     """
 
     u: float
@@ -184,18 +186,20 @@ class NonholonomicNavigation:
         self.params = params
         self._goals: list[tuple[float, float, float] | None] = []
         self._formations: list[Formation | None] = list(formations)
-        for i, (goal, form) in enumerate(zip(goals, formations)):
+        for i, (goal, form) in enumerate(zip(goals, formations, strict=True)):
             who = f"agent '{self._names[i]}'"
             if (goal is None) == (form is None):
+                got = "neither a goal nor a formation" if goal is None else (
+                    f"both goal = {np.asarray(goal).tolist()} and a formation")
                 raise InvalidParameter(
-                    f"{who}: goal = {goal!r}, formation = {form!r}: expected exactly one of a "
-                    "static goal [x, y, theta] or a Formation"
+                    f"{who}: got {got}: expected exactly one of a static goal [x, y, theta] "
+                    "or a Formation"
                 )
             if goal is not None:
                 g = np.asarray(goal, dtype=float)
                 if g.shape != (3,) or not np.all(np.isfinite(g)):
                     raise InvalidParameter(
-                        f"{who}: goal = {goal!r}: expected 3 finite numbers [x, y, theta]"
+                        f"{who}: goal = {g.tolist()}: expected 3 finite numbers [x, y, theta]"
                     )
                 self._goals.append((float(g[0]), float(g[1]), float(g[2])))
                 continue
@@ -207,7 +211,7 @@ class NonholonomicNavigation:
                     f"agent (0..{n - 1}, not {i})"
                 )
             self._goals.append(None)
-        _check_no_cycle(self._formations, self._names)
+        check_formation_chains(self._formations, self._names)
         # followers[l]: (f, formation, M as rows) for every f following l (§A.3).
         self._followers: list[list[tuple[int, Formation, list[list[float]]]]] = [
             [] for _ in range(n)
@@ -248,17 +252,25 @@ class NonholonomicNavigation:
     # -- public evaluation -------------------------------------------------------------------
 
     def goal(self, i: int, poses: ArrayLike) -> FloatArray:
-        r"""Goal :math:`p_{di}` [m, m, rad] of agent ``i``, shape ``(3,)``: static or :math:`M p_l+b`.
+        r"""Goal :math:`p_{di}` [m, m, rad] of agent ``i``: static, or :math:`M p_l + b` (§A.3).
 
         Args:
             i: agent index.
             poses: all poses :math:`[x, y, \theta]`, shape ``(N, 3)``.
+
+        Returns:
+            :math:`[x_d, y_d, \theta_d]`, shape ``(3,)``.
         """
         i, table = self._index(i), self._table(poses)
         return np.array(self._goal_of(i, table))
 
     def goal_term(self, i: int, poses: ArrayLike) -> tuple[float, FloatArray]:
-        r""":math:`\gamma_i` and :math:`\partial\gamma_i/\partial(x_i,y_i,\theta_i)`, shape ``(3,)`` (§A.3)."""
+        r""":math:`\gamma_i` and its gradient wrt :math:`(x_i,y_i,\theta_i)`, shape ``(3,)`` (§A.3).
+
+        With ``diff_c_through_q`` the leader's :math:`K_c` terms are differentiated through
+        :math:`p_{df}(p_l)`, :math:`2K_cM_f^T\Lambda\langle p_{df}-p_f\rangle`; otherwise
+        :math:`c_{lf}=p_l-p_{df}` is frozen, :math:`2K_c\Lambda\langle p_{df}-p_f\rangle` (§A.3).
+        """
         i, table = self._index(i), self._table(poses)
         gamma, dx, dy, dth = self._goal_parts(i, table)[:4]
         return gamma, np.array([dx, dy, dth])
@@ -270,7 +282,7 @@ class NonholonomicNavigation:
         """
         i, table = self._index(i), self._table(poses)
         values = self._factor_parts(i, table, self._goal_of(i, table), check=False)[0]
-        return list(zip(self._factor_names[i], values))
+        return list(zip(self._factor_names[i], values, strict=True))
 
     def evaluate(self, i: int, poses: ArrayLike) -> NavigationValue:
         r""":math:`\phi_i` and its gradient wrt :math:`(x_i,y_i,\theta_i)`, via §0 (§A.6).
@@ -284,7 +296,7 @@ class NonholonomicNavigation:
         i, table = self._index(i), self._table(poses)
         gamma, dx, dy, dth, goal = self._goal_parts(i, table)
         values, gxs, gys, _ = self._factor_parts(i, table, goal, check=True)
-        grads = [np.array([gx, gy, 0.0]) for gx, gy in zip(gxs, gys)]
+        grads = [np.array([gx, gy, 0.0]) for gx, gy in zip(gxs, gys, strict=True)]
         return navigation_function(gamma, np.array([dx, dy, dth]), values, grads,
                                    self.params.k, self._factor_names[i])
 
@@ -352,12 +364,15 @@ class NonholonomicNavigation:
         c = math.exp(-big_l / k)
         one_minus_w = math.exp(log_b - big_l)
         sx = sy = 0.0
-        for log_bm, gbx, gby in zip(logs, gxs, gys):
+        for log_bm, gbx, gby in zip(logs, gxs, gys, strict=True):
             weight = math.exp(log_b - log_bm - big_l)
             sx += weight * gbx
             sy += weight * gby
         t = gamma / k
-        return (gamma * c, c * (one_minus_w * dgx - t * sx), c * (one_minus_w * dgy - t * sy),
+        # phi = gamma c loses |ln gamma| ulps and can exceed 1 by 1e-14 where gamma^k >> B; there
+        # phi = exp((a - L)/k) = (1 + B/gamma^k)^(-1/k) is accurate and <= 1 by construction.
+        phi = math.exp((a - big_l) / k) if a >= log_b else gamma * c
+        return (phi, c * (one_minus_w * dgx - t * sx), c * (one_minus_w * dgy - t * sy),
                 c * one_minus_w * dgth, ex, ey, eta)
 
     def _goal_of(self, i: int, table: list[list[float]]) -> tuple[float, float, float]:
@@ -442,7 +457,7 @@ class NonholonomicNavigation:
                 f"poses have shape {array.shape}: expected ({n}, 3) rows [x, y, theta]"
             )
         table = array.tolist()
-        for row, name in zip(table, self._names):
+        for row, name in zip(table, self._names, strict=True):
             if not (math.isfinite(row[0]) and math.isfinite(row[1]) and math.isfinite(row[2])):
                 raise InvalidParameter(
                     f"pose of agent '{name}' = {row}: expected 3 finite numbers [x, y, theta]"
@@ -465,21 +480,8 @@ def _check_radii(radii: Sequence[float] | None, n: int, names: tuple[str, ...]) 
     values = [float(r) for r in radii]
     if len(values) != n:
         raise InvalidParameter(f"radii = {radii!r}: expected {n} values [m], one per agent")
-    for r, name in zip(values, names):
+    for r, name in zip(values, names, strict=True):
         if not (math.isfinite(r) and r >= 0.0):
             raise InvalidParameter(f"radius of agent '{name}' = {r!r}: expected finite >= 0 [m]")
     return values
 
-
-def _check_no_cycle(formations: Sequence[Formation | None], names: tuple[str, ...]) -> None:
-    for start in range(len(formations)):
-        chain, i = [start], start
-        while (form := formations[i]) is not None:
-            i = form.leader
-            if i in chain:
-                loop = " -> ".join(f"'{names[j]}'" for j in chain + [i])
-                raise InvalidParameter(
-                    f"formations form a cycle {loop}: expected every chain of followers to end "
-                    "at an agent with a static goal"
-                )
-            chain.append(i)
