@@ -79,8 +79,15 @@ class MinimaTracker:
     min_obstacle_clearance: np.ndarray = field(init=False)
     min_margin: np.ndarray = field(init=False)  # (N, 3): d_max, d_min, angle
     path_length: np.ndarray = field(init=False)
+    dense_path: list[np.ndarray] = field(init=False)  # positions (N, 2), for the plot
 
     def __post_init__(self) -> None:
+        self.dense_path = []
+        self._last_stored: np.ndarray | None = None
+        scale = 1e-3
+        if self.scenario.law == "fingers":
+            scale = 1e-2 * min(a.sector.d_max for a in self.scenario.agents if a.sector)
+        self._store_distance = scale
         n = len(self.scenario.agents)
         self.min_agent_distance = np.full(n, np.inf)
         self.min_obstacle_clearance = np.full(n, np.inf)
@@ -95,6 +102,11 @@ class MinimaTracker:
         n = positions.shape[0]
         if previous is not None:
             self.path_length += np.linalg.norm(positions - previous, axis=1)
+        if self._last_stored is None or np.max(
+            np.abs(positions - self._last_stored)
+        ) >= self._store_distance:
+            self._last_stored = positions.copy()
+            self.dense_path.append(self._last_stored)
         if n > 1:
             diff = positions[:, None, :] - positions[None, :, :]
             dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))

@@ -45,9 +45,11 @@ def plot_planar(scenario: Any, result: Any, path: Path | str, title: str | None 
 
     span = np.ptp(np.concatenate([states[:, :, :2].reshape(-1, 2), result.goals[:, :, :2].reshape(-1, 2)]), axis=0)
     arrow_len = 0.06 * max(float(np.max(span)), 1e-3)
+    dense = result.tracker.dense_path
+    dense_xy = np.array(dense + [states[-1, :, :2]]) if dense else states[:, :, :2]
     for i, agent in enumerate(scenario.agents):
         color = colors[i % len(colors)]
-        path_xy = world(states[:, i, :2])
+        path_xy = world(dense_xy[:, i, :2])
         ax.plot(path_xy[:, 0], path_xy[:, 1], "-", color=color, lw=1.2, label=agent.name)
         goal = world(result.goals[-1:, i, :2])[0]
         ax.plot(goal[0], goal[1], "x", color=color, ms=9, mew=2)
