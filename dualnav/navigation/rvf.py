@@ -119,11 +119,14 @@ class RelationVerification:
         Returns:
             ``(g, log_g, g_dx, g_dy)``, one entry per relation.
         """
-        lam = self.lam
-        inv_h = self.inv_h
+        lam, inv_h = self.lam, self.inv_h
+        log, exp, log1p = math.log, math.exp, math.log1p
         b: list[float] = []
         bx: list[float] = []
         by: list[float] = []
+        log_b: list[float] = []
+        lx: list[float] = []  # grad ln b_R: safe, b_R >= min beta > 0 in free space
+        ly: list[float] = []
         for rel in self.members:
             s = sx = sy = 0.0
             for m in rel:
@@ -133,28 +136,25 @@ class RelationVerification:
             b.append(s)
             bx.append(sx)
             by.append(sy)
-        log_b = [math.log(v) for v in b]
-        # grad ln b_R, safe: b_R >= min beta > 0 in free space.
-        lx = [bx[r] / b[r] for r in range(len(b))]
-        ly = [by[r] / b[r] for r in range(len(b))]
+            log_b.append(log(s))
+            lx.append(sx / s)
+            ly.append(sy / s)
         g: list[float] = []
         log_g: list[float] = []
         gx: list[float] = []
         gy: list[float] = []
         for r, comp in enumerate(self.complements):
+            log_c = cx = cy = 0.0
+            for m in comp:  # B_{R^C} and its log-gradient, as sums of logs (no underflow)
+                log_c += log_b[m]
+                cx += lx[m]
+                cy += ly[m]
+            c = exp(inv_h * log_c)
             br = b[r]
-            if comp:
-                c = math.exp(inv_h * math.fsum([log_b[m] for m in comp]))
-                cx = cy = 0.0
-                for m in comp:
-                    cx += lx[m]
-                    cy += ly[m]
-            else:
-                c, cx, cy = 1.0, 0.0, 0.0
             d = br + c
             ratio = lam / d
             g.append(br + br * ratio)
-            log_g.append(log_b[r] + math.log1p(ratio))
+            log_g.append(log_b[r] + log1p(ratio))
             slope = 1.0 + ratio * c / d
             coupling = ratio * br * c * inv_h / d
             gx.append(slope * bx[r] - coupling * cx)
@@ -184,5 +184,10 @@ class RelationVerification:
             bdy.append(2.0 * dy)
         g, log_g, gx, gy = self.relation_factors(beta, bdx, bdy)
         big_g = math.exp(math.fsum(log_g))
-        grad = np.array([sum(a / b for a, b in zip(gx, g)), sum(a / b for a, b in zip(gy, g))])
+        grad = np.array(
+            [
+                sum(a / b for a, b in zip(gx, g, strict=True)),
+                sum(a / b for a, b in zip(gy, g, strict=True)),
+            ]
+        )
         return big_g, big_g * grad
