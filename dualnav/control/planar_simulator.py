@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -353,11 +353,12 @@ class _DynamicRun(_Run):
         self._r_w = self.law.params.workspace_radius
 
     def sample(self, states: np.ndarray) -> list[Any]:
-        positions = states[:, :2]
         out = []
         for i in range(self.n):
-            rate = self.rates[i].update(self.law.theta_nh(i, positions), self.scenario.dt)
-            out.append(self.law.control(i, states, rate))
+            # omega is affine in the rate (law 6): one evaluation gives theta_nh and the rest.
+            c = self.law.control(i, states, 0.0)
+            rate = self.rates[i].update(c.theta_nh, self.scenario.dt)
+            out.append(replace(c, omega=c.omega + rate) if rate else c)
         return out
 
     def loop(self) -> None:
@@ -413,6 +414,10 @@ class _DynamicRun(_Run):
     def _velocity_step(self, v: np.ndarray, a: np.ndarray, b: np.ndarray,
                        tau: float) -> tuple[np.ndarray, np.ndarray]:
         """Exact solution of v' = -a v + b over tau, and the distance travelled."""
+        if self.reading != "R0" and np.all(a > 0):
+            v_inf = b / a
+            decay = np.exp(-a * tau)
+            return v_inf + (v - v_inf) * decay, v_inf * tau + (v - v_inf) * (1.0 - decay) / a
         v_new = np.empty_like(v)
         dist = np.empty_like(v)
         for i in range(v.size):
