@@ -46,59 +46,65 @@ __all__ = [
     "FingerNavigation",
     "FingerParams",
     "Sector",
-    "log_domain_phi",
+    "log_domain_weights",
 ]
 
+_PI, _TWO_PI = math.pi, 2.0 * math.pi
 
-def log_domain_phi(
-    goal_term: float,
-    goal_gradient: list[float],
-    factors: Sequence[float],
-    factor_gradients: Sequence[Sequence[float]],
-    k: float,
-) -> tuple[float, list[float], float]:
-    r"""The §0 formula of :func:`dualnav.navigation.core.navigation_function` on Python floats.
+
+def log_domain_weights(
+    goal_term: float, factors: Sequence[float], k: float
+) -> tuple[float, float, list[float], float]:
+    r"""The §0 formula of :func:`dualnav.navigation.core.navigation_function`, on floats.
 
     .. math::
 
-        L = \operatorname{logaddexp}(k\ln N, \ln B), \quad c = e^{-L/k}, \quad
-        \phi = N c, \quad
-        \nabla\phi = c\Big[e^{\ln B - L}\nabla N
-            - \frac{N}{k}\sum_m e^{\ln B - \ln b_m - L}\nabla b_m\Big],
+        L = \operatorname{logaddexp}(k\ln N, \ln B), \quad c = e^{-L/k}, \quad \phi = N c,
+        \quad \nabla\phi = a\,\nabla N - \sum_m w_m \nabla b_m, \quad
+        a = c\,e^{\ln B - L}, \quad w_m = c\,\frac{N}{k}\,e^{\ln B - \ln b_m - L},
 
-    and :math:`\nabla\phi = B^{-1/k}\nabla N` at :math:`N = 0`. It is the same formula as the
-    core's, written with ``math`` on scalars because the core's numpy operations on
-    2-vectors cost about 9 µs per call with three factors, over the 1 kHz robot loop's budget.
-    The caller has checked every factor ``> 0`` (with a message naming it).
+    and :math:`a = B^{-1/k}`, :math:`w_m = 0` at :math:`N = 0`. Nothing divides by a factor.
+    It is the core's formula, split so that the caller combines the gradients component by
+    component with ``math``: the core's numpy operations on 2-vectors cost about 9 µs per call
+    with three factors, the whole budget of one finger in the 1 kHz loop. The caller has
+    checked every factor ``> 0`` (with a message naming it).
 
     Returns:
-        ``(phi, gradient, ln B)`` with the gradient as a list of floats.
+        ``(phi, a, [w_m], ln B)``.
     """
     logs = [math.log(b) for b in factors]
     log_b = math.fsum(logs)
     if goal_term <= 0.0:
-        c = math.exp(-log_b / k)
-        return 0.0, [c * g for g in goal_gradient], log_b
-    a = k * math.log(goal_term)
-    big_l = a + math.log1p(math.exp(log_b - a)) if a >= log_b else (
-        log_b + math.log1p(math.exp(a - log_b))
-    )
+        return 0.0, math.exp(-log_b / k), [0.0] * len(logs), log_b
+    kl = k * math.log(goal_term)
+    if kl >= log_b:
+        big_l = kl + math.log1p(math.exp(log_b - kl))
+    else:
+        big_l = log_b + math.log1p(math.exp(kl - log_b))
     c = math.exp(-big_l / k)
-    one_minus_w = math.exp(log_b - big_l)
-    grad = [one_minus_w * g for g in goal_gradient]
-    scale = goal_term / k
-    dims = range(len(grad))
-    for log_bm, grad_bm in zip(logs, factor_gradients, strict=True):
-        w = scale * math.exp(log_b - log_bm - big_l)  # (prod_{l != m} b_l) / (N^k + B), no /b_m
-        for d in dims:
-            grad[d] -= w * grad_bm[d]
-    return goal_term * c, [c * g for g in grad], log_b
+    scale = c * goal_term / k
+    base = log_b - big_l
+    return goal_term * c, c * math.exp(base), [scale * math.exp(base - lm) for lm in logs], log_b
+
+
+def _norm2(r: list[float]) -> float:
+    """Squared norm, summed in the order of the unrolled hot paths (same rounding)."""
+    total = r[0] * r[0] + r[1] * r[1]
+    return total + r[2] * r[2] if len(r) == 3 else total
 
 
 class FingerLaw:
-    """What the planar and the 3-D finger laws share: factors, checks, law (12) (§B).
+    """What the planar and the 3-D finger laws share: checks, law (12), QP rows (§B, §D.3).
 
-    A subclass sets ``_dim`` and supplies the angle factor of its allowed set.
+    A subclass sets ``_dim``, ``_phi`` (the hot path, unrolled per dimension) and the angle
+    factor of its allowed set.
+
+    Attributes:
+        params: the law's parameters.
+        sectors: the allowed set of each finger, relative to the hand.
+        goals: targets relative to the hand [m], shape ``(n, d)``, read-only.
+        names: finger names, used in factor names such as ``"finger index: d_max"``.
+        n_fingers: ``n``.
     """
 
     _dim = 2
@@ -131,11 +137,11 @@ class FingerLaw:
                 f"goals have shape {goals_arr.shape}: expected ({n}, {dim}) finite values [m], "
                 "one row per sector"
             )
-        if names is None:
-            names = [str(j) for j in range(n)]
-        names = tuple(names)
-        if len(names) != n or len(set(names)) != n or not all(
-            isinstance(m, str) and m for m in names
+        names = tuple(str(j) for j in range(n)) if names is None else tuple(names)
+        if (
+            len(names) != n
+            or len(set(names)) != n
+            or not all(isinstance(m, str) and m for m in names)
         ):
             raise InvalidParameter(
                 f"names = {names!r}: expected {n} distinct non-empty strings, one per sector"
@@ -151,8 +157,6 @@ class FingerLaw:
         self._goal = goals_arr.tolist()
         self._half = tuple(s.half_angle for s in sectors)
         self._half2 = tuple(s.half_angle**2 for s in sectors)
-        self._dmin = tuple(s.d_min for s in sectors)
-        self._dmax = tuple(s.d_max for s in sectors)
         self._dmin2 = tuple(s.d_min**2 for s in sectors)
         self._dmax2 = tuple(s.d_max**2 for s in sectors)
         self._fnames = tuple(
@@ -162,11 +166,15 @@ class FingerLaw:
             tuple(f"finger {m}: spacing to finger {o}" for o in names) for m in names
         )
 
-    # --- to be supplied by the subclass -------------------------------------------------
+    # --- supplied by the subclass ---------------------------------------------------------
+    def _phi(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
+        """``(phi, gradient, ln B)`` of finger ``i``; raises on a factor ``<= 0``."""
+        raise NotImplementedError
+
     def _angle_factor(
         self, i: int, r: list[float], rho2: float
     ) -> tuple[float, float, list[float]]:
-        """Return ``(theta, beta_3, grad beta_3)``; a zero gradient at ``rho2 == 0``."""
+        """``(theta, beta_3, grad beta_3)``; the gradient is zero at ``rho2 == 0``."""
         raise NotImplementedError
 
     def _angle_margin(self, i: int, theta: float) -> float:
@@ -175,7 +183,7 @@ class FingerLaw:
     def _angle_detail(self, i: int, theta: float) -> str:
         raise NotImplementedError
 
-    # --- input checks ---------------------------------------------------------------------
+    # --- checks -----------------------------------------------------------------------------
     def _index(self, i: int) -> int:
         if not (isinstance(i, (int, np.integer)) and 0 <= i < self.n_fingers):
             raise InvalidParameter(
@@ -194,124 +202,101 @@ class FingerLaw:
 
     def _row(self, position: ArrayLike) -> list[float]:
         r = np.asarray(position, dtype=float)
-        if r.shape != (self._dim,) or not np.all(np.isfinite(r)):
+        row = r.tolist() if r.shape == (self._dim,) else None
+        if row is None or not all(map(math.isfinite, row)):
             raise InvalidParameter(
                 f"position {position!r}: expected {self._dim} finite numbers relative to the "
                 "hand [m]"
             )
-        return r.tolist()
+        return row
 
-    # --- the law ---------------------------------------------------------------------------
-    def _phi(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
-        """Check every factor of finger ``i`` (§B.3, §B.6), then the §0 formula."""
-        r = rows[i]
-        rho2 = math.fsum(c * c for c in r) if self._dim != 2 else r[0] * r[0] + r[1] * r[1]
+    def _raise_distance(self, i: int, r: list[float], rho2: float) -> None:
+        """Raise for a non-finite position or a violated ``d_min`` / ``d_max`` factor."""
         if not math.isfinite(rho2):
             raise InvalidParameter(
                 f"position of finger {self.names[i]} = {r!r}: expected finite numbers [m]"
             )
-        b1 = self._dmax2[i] - rho2
+        rho, sector = math.sqrt(rho2), self.sectors[i]
         b2 = rho2 - self._dmin2[i]
-        names = self._fnames[i]
-        rho = math.sqrt(rho2)
-        if not b2 > 0.0:  # also the fingertip at the hand, where theta is undefined
+        if not b2 > 0.0:  # also the fingertip at the hand, where its angle is undefined
             raise ConstraintViolation(
-                names[1], b2, f"rho = {rho:.6g} m, expected > d_min = {self._dmin[i]:.6g} m"
+                self._fnames[i][1], b2, f"rho = {rho:.6g} m, expected > d_min = {sector.d_min} m"
             )
-        if not b1 > 0.0:
-            raise ConstraintViolation(
-                names[0], b1, f"rho = {rho:.6g} m, expected < d_max = {self._dmax[i]:.6g} m"
-            )
-        theta, b3, g3 = self._angle_factor(i, r, rho2)
-        if not b3 > 0.0:
-            raise ConstraintViolation(names[2], b3, self._angle_detail(i, theta))
-        two_r = [2.0 * c for c in r]
-        factors = [b1, b2, b3]
-        grads = [[-c for c in two_r], two_r, g3]
-        if self._s2 is not None:
-            for j, other in enumerate(rows):
-                if j == i:
-                    continue
-                diff = [a - b for a, b in zip(r, other, strict=True)]
-                dist2 = math.fsum(d * d for d in diff)
-                b = dist2 - self._s2
-                if not b > 0.0:
-                    if math.isnan(b):
-                        raise InvalidParameter(
-                            f"position of finger {self.names[j]} = {other!r}: "
-                            "expected finite numbers [m]"
-                        )
-                    raise ConstraintViolation(
-                        self._snames[i][j], b,
-                        f"distance = {math.sqrt(dist2):.6g} m, "
-                        f"expected > spacing = {self.params.spacing:.6g} m",
-                    )
-                factors.append(b)
-                grads.append([2.0 * d for d in diff])
-        e = [a - b for a, b in zip(r, self._goal[i], strict=True)]
-        gamma = math.fsum(d * d for d in e)
-        return log_domain_phi(gamma, [2.0 * d for d in e], factors, grads, self._k)
+        raise ConstraintViolation(
+            self._fnames[i][0],
+            self._dmax2[i] - rho2,
+            f"rho = {rho:.6g} m, expected < d_max = {sector.d_max} m",
+        )
 
+    def _raise_spacing(self, i: int, j: int, factor: float, other: list[float]) -> None:
+        r"""Raise for a violated §B.6 factor :math:`\|q_i-q_j\|^2-s^2` (or a NaN position)."""
+        if math.isnan(factor):
+            raise InvalidParameter(
+                f"position of finger {self.names[j]} = {other!r}: expected finite numbers [m]"
+            )
+        distance = math.sqrt(max(factor + self._s2, 0.0))
+        raise ConstraintViolation(
+            self._snames[i][j],
+            factor,
+            f"distance = {distance:.6g} m, expected > spacing = {self.params.spacing} m",
+        )
+
+    # --- the law ------------------------------------------------------------------------------
     def evaluate(self, i: int, positions: ArrayLike) -> NavigationValue:
-        r"""Value :math:`\phi_i` and gradient :math:`\nabla_{q_{i0}}\phi_i`, shape ``(d,)``.
+        r"""Value :math:`\phi_i` (eq. 4) and gradient :math:`\nabla_{q_{i0}}\phi_i`, shape ``(d,)``.
 
         Args:
             i: finger index.
             positions: all fingertip positions relative to the hand [m], shape ``(n, d)``
-                (the other rows are used only by the spacing factors of §B.6).
+                (the other rows enter only through the spacing factors of §B.6).
 
         Raises:
-            ConstraintViolation: a factor of finger ``i`` is ``<= 0``; names the finger and
-                the constraint (``d_max``, ``d_min``, ``angle``, ``spacing to finger X``).
+            ConstraintViolation: a factor of finger ``i`` is ``<= 0``; the error names the
+                finger and the constraint (``d_max``, ``d_min``, ``angle``,
+                ``spacing to finger X``) and carries the factor's value.
         """
         phi, grad, log_b = self._phi(self._index(i), self._rows(positions))
         return NavigationValue(phi, np.array(grad), log_b)
 
     def control(self, i: int, positions: ArrayLike) -> FloatArray:
         r"""Law (12): :math:`u_{i0} = -K\,\nabla_{q_{i0}}\phi_i` [m/s], shape ``(d,)``."""
-        _, grad, _ = self._phi(self._index(i), self._rows(positions))
         gain = -self._gain
-        return np.array([gain * g for g in grad])
+        return np.array([gain * g for g in self._phi(self._index(i), self._rows(positions))[1]])
 
     def controls(self, positions: ArrayLike) -> FloatArray:
         """Law (12) for every finger [m/s], shape ``(n, d)``."""
-        rows = self._rows(positions)
-        gain = -self._gain
-        out = [[gain * g for g in self._phi(i, rows)[1]] for i in range(self.n_fingers)]
-        return np.array(out)
+        rows, gain = self._rows(positions), -self._gain
+        return np.array([[gain * g for g in self._phi(i, rows)[1]] for i in range(self.n_fingers)])
 
-    # --- diagnostics and the QP (never raise on a violated constraint) ---------------------
+    # --- diagnostics and the QP rows: never raise on a violated constraint -------------------
     def margins(self, i: int, position: ArrayLike) -> FingerMargins:
         """Margins of finger ``i`` at ``position``, shape ``(d,)`` (negative when violated)."""
-        i = self._index(i)
-        r = self._row(position)
-        rho2 = math.fsum(c * c for c in r)
-        rho = math.sqrt(rho2)
+        i, r = self._index(i), self._row(position)
+        rho2 = _norm2(r)
+        rho, sector = math.sqrt(rho2), self.sectors[i]
         theta = self._angle_factor(i, r, rho2)[0]
-        return FingerMargins(self._dmax[i] - rho, rho - self._dmin[i], self._angle_margin(i, theta))
+        return FingerMargins(sector.d_max - rho, rho - sector.d_min, self._angle_margin(i, theta))
 
     def constraints(self, i: int, position: ArrayLike) -> tuple[FloatArray, FloatArray]:
         r"""The §D.3 constraint functions :math:`c(q) \ge 0` of finger ``i`` for the QP.
 
         Returns:
-            ``values`` shape ``(3,)`` = :math:`[d_{\max}^2-\rho^2,\ \rho^2-d_{\min}^2,\ c_3]`
-            (:math:`c_3 = \beta_3` of §B.3 / §D.4) and their gradients with respect to the
+            ``values``, shape ``(3,)``, :math:`[d_{\max}^2-\rho^2,\ \rho^2-d_{\min}^2,\ c_3]`
+            (:math:`c_3 = \beta_3` of §B.3 or §D.4), and their gradients with respect to the
             fingertip position, shape ``(3, d)``; at :math:`\rho = 0` the angle row is zero.
         """
-        i = self._index(i)
-        r = self._row(position)
-        rho2 = math.fsum(c * c for c in r)
-        _, b3, g3 = self._angle_factor(i, r, rho2)
-        values = np.array([self._dmax2[i] - rho2, rho2 - self._dmin2[i], b3])
+        i, r = self._index(i), self._row(position)
+        rho2 = _norm2(r)
+        b3, g3 = self._angle_factor(i, r, rho2)[1:]
         two_r = [2.0 * c for c in r]
+        values = np.array([self._dmax2[i] - rho2, rho2 - self._dmin2[i], b3])
         return values, np.array([[-c for c in two_r], two_r, g3])
 
     def factors(self, i: int, positions: ArrayLike) -> list[tuple[str, float]]:
-        """Every named factor of :math:`G_i` and its value (``<= 0`` when violated)."""
-        i = self._index(i)
-        rows = self._rows(positions)
+        """Every named factor of :math:`G_i` with its value (``<= 0`` when violated)."""
+        i, rows = self._index(i), self._rows(positions)
         r = rows[i]
-        rho2 = math.fsum(c * c for c in r)
+        rho2 = _norm2(r)
         names = self._fnames[i]
         out = [
             (names[0], self._dmax2[i] - rho2),
@@ -321,7 +306,7 @@ class FingerLaw:
         if self._s2 is not None:
             for j, other in enumerate(rows):
                 if j != i:
-                    dist2 = math.fsum((a - b) ** 2 for a, b in zip(r, other, strict=True))
+                    dist2 = _norm2([a - b for a, b in zip(r, other, strict=True)])
                     out.append((self._snames[i][j], dist2 - self._s2))
         return out
 
@@ -338,6 +323,12 @@ class FingerNavigation(FingerLaw):
 
     Positions passed to the methods are fingertip positions :math:`q_{i0} = q_i - q_0`
     relative to the hand, in the hand frame [m]: ``(n, 2)`` for all fingers, ``(2,)`` for one.
+
+    With ``angle="signed"`` the allowed angles are :math:`-\pi < \theta < d_\theta`. On the
+    ray opposite the sector centre (:math:`\theta = \pm\pi`, the wrap of eq. 5)
+    :math:`\beta_{i03}` jumps from :math:`d_\theta + \pi` to :math:`d_\theta - \pi`: that
+    side of the set is bounded by the wrap, not by a zero of :math:`G_i`, so :math:`\phi_i`
+    does not tend to 1 there; a state past it is reported as an angle violation.
     """
 
     _dim = 2
@@ -353,28 +344,65 @@ class FingerNavigation(FingerLaw):
         self._signed = params.angle == "signed"
         self._center = tuple(s.center for s in self.sectors)
 
+    def _phi(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
+        x, y = r = rows[i]
+        rho2 = x * x + y * y
+        b1 = self._dmax2[i] - rho2
+        b2 = rho2 - self._dmin2[i]
+        if not (b1 > 0.0 and b2 > 0.0):
+            self._raise_distance(i, r, rho2)
+        theta = math.atan2(y, x) - self._center[i]
+        if not -_PI < theta <= _PI:
+            theta = wrap_angle(theta)
+        tx, ty = -y / rho2, x / rho2  # grad theta (§B.2)
+        if self._signed:
+            b3 = self._half[i] - theta
+            g3x, g3y = -tx, -ty
+        else:
+            b3 = self._half2[i] - theta * theta
+            g3x, g3y = -2.0 * theta * tx, -2.0 * theta * ty
+        if not b3 > 0.0:
+            raise ConstraintViolation(self._fnames[i][2], b3, self._angle_detail(i, theta))
+        gx, gy = self._goal[i]
+        ex, ey = x - gx, y - gy
+        gamma = ex * ex + ey * ey
+        if self._s2 is None:
+            phi, a, (w1, w2, w3), log_b = log_domain_weights(gamma, (b1, b2, b3), self._k)
+            d = 2.0 * (w1 - w2)  # grad b1 = -2 r, grad b2 = +2 r
+            return phi, [2.0 * a * ex + d * x - w3 * g3x, 2.0 * a * ey + d * y - w3 * g3y], log_b
+        s2, fs, dxs, dys = self._s2, [b1, b2, b3], [], []
+        for j, (ox, oy) in enumerate(rows):
+            if j != i:
+                dx, dy = x - ox, y - oy
+                b = dx * dx + dy * dy - s2
+                if not b > 0.0:
+                    self._raise_spacing(i, j, b, rows[j])
+                fs.append(b)
+                dxs.append(dx)
+                dys.append(dy)
+        phi, a, w, log_b = log_domain_weights(gamma, fs, self._k)
+        d = 2.0 * (w[0] - w[1])
+        outx = 2.0 * a * ex + d * x - w[2] * g3x
+        outy = 2.0 * a * ey + d * y - w[2] * g3y
+        for wm, dx, dy in zip(w[3:], dxs, dys, strict=True):  # grad sigma_ij = 2 (q_i - q_j)
+            outx -= 2.0 * wm * dx
+            outy -= 2.0 * wm * dy
+        return phi, [outx, outy], log_b
+
     def _angle_factor(
         self, i: int, r: list[float], rho2: float
     ) -> tuple[float, float, list[float]]:
-        r""":math:`\theta_i`, :math:`\beta_{i03}` and :math:`\nabla\beta_{i03}` (eq. 5, §B.3).
-
-        At :math:`\rho = 0` the angle is undefined; the gradient returned there is zero.
-        """
+        r""":math:`\theta_i` (eq. 5), :math:`\beta_{i03}` and its gradient (§B.3)."""
         x, y = r
         theta = wrap_angle(math.atan2(y, x) - self._center[i])
-        if rho2 > 0.0:
-            tx, ty = -y / rho2, x / rho2  # grad theta = [-y, x] / rho^2 (§B.2)
-        else:
-            tx = ty = 0.0
+        tx, ty = (-y / rho2, x / rho2) if rho2 > 0.0 else (0.0, 0.0)
         if self._signed:
             return theta, self._half[i] - theta, [-tx, -ty]
         g = -2.0 * theta
         return theta, self._half2[i] - theta * theta, [g * tx, g * ty]
 
     def _angle_margin(self, i: int, theta: float) -> float:
-        if self._signed:
-            return self._half[i] - theta
-        return self._half[i] - abs(theta)
+        return self._half[i] - (theta if self._signed else abs(theta))
 
     def _angle_detail(self, i: int, theta: float) -> str:
         bound = "theta" if self._signed else "|theta|"
