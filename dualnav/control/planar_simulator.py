@@ -239,26 +239,38 @@ class _SteppedRun(_Run):
     def step_limit(self, states: np.ndarray, controls: np.ndarray) -> float:
         raise NotImplementedError
 
+    def accept(self, controls: np.ndarray, new_controls: np.ndarray) -> bool:
+        """Whether a step that keeps the agents free is also accurate enough."""
+        return True
+
     def loop(self) -> None:
         states = self.scenario.start_states()
         controls, phi = self.evaluate(states)
         self.tracker.update(states[:, :2], None)
         t = 0.0
         self.recorder.add(0.0, states, phi, controls, self.goals(states))
+        hint = math.inf  # step size that last passed accept(); grows back after success
         for target in self.times[1:]:
             while t < target:
-                h = min(float(target - t), self.step_limit(states, controls))
+                h = min(float(target - t), self.step_limit(states, controls), 2.0 * hint)
+                free = None
                 for _ in range(_MAX_HALVINGS):
                     candidate = self.step(states, controls, h)
                     try:
                         new_controls, new_phi = self.evaluate(candidate)
-                        break
                     except ConstraintViolation:
                         h *= 0.5
-                else:
+                        continue
+                    free = (candidate, new_controls, new_phi, h)
+                    if self.accept(controls, new_controls):
+                        break
+                    h *= 0.5
+                if free is None:
                     self.status = "collision"
                     self.message = f"no step keeps the agents in the free space at t = {t:.6g} s"
                     return
+                candidate, new_controls, new_phi, h = free
+                hint = h
                 self.tracker.update(candidate[:, :2], states[:, :2])
                 states, controls, phi = candidate, new_controls, new_phi
                 t = float(target) if target - (t + h) < 1e-12 else t + h
@@ -333,6 +345,12 @@ class _FingerRun(_SteppedRun):
 
     def step(self, states: np.ndarray, controls: np.ndarray, h: float) -> np.ndarray:
         return states + h * controls
+
+    def accept(self, controls: np.ndarray, new_controls: np.ndarray) -> bool:
+        # Law (12) is a smooth gradient flow, stiff near the barriers: an Euler step past
+        # the stability limit reverses the velocity. Rejecting it (and halving) keeps the
+        # step stable and stops the fingers' numerical chattering at an interior minimum.
+        return bool(np.all(np.einsum("ij,ij->i", controls, new_controls) >= 0.0))
 
 
 class _DynamicRun(_Run):
