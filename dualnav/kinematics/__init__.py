@@ -1,1 +1,77 @@
-"""kinematics."""
+"""Kinematics: configuration, agent states, tasks, limits and the QP (EQUATIONS.md §D)."""
+
+from dualnav.kinematics.agent_states import (
+    PlaneAxes,
+    hand_state,
+    hand_state_jacobian,
+    out_of_plane_jacobian,
+    out_of_plane_state,
+    plane_axes,
+    plane_normal_in_hand,
+)
+from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.fingertip_states import (
+    finger_plane_jacobian,
+    finger_plane_position,
+    fingertip_jacobian,
+    fingertip_position,
+)
+from dualnav.kinematics.ik_result import IKInfo, IKResult
+from dualnav.kinematics.limits import (
+    BarrierLimit,
+    FingerConstraint,
+    FingertipCone,
+    FingertipSector,
+    HandSeparation,
+    JointLimits,
+    Limit,
+    cone_sector_constraints,
+    planar_sector_constraints,
+    safety_offsets,
+)
+from dualnav.kinematics.qp import build_ik, solve_ik
+from dualnav.kinematics.safety import safe_step
+from dualnav.kinematics.tasks import (
+    FingertipTask,
+    FingertipTask3D,
+    PlanarTwistTask,
+    PlaneHoldTask,
+    PostureTask,
+    Task,
+)
+
+__all__ = [
+    "BarrierLimit",
+    "Configuration",
+    "FingerConstraint",
+    "FingertipCone",
+    "FingertipSector",
+    "FingertipTask",
+    "FingertipTask3D",
+    "HandSeparation",
+    "IKInfo",
+    "IKResult",
+    "JointLimits",
+    "Limit",
+    "PlanarTwistTask",
+    "PlaneAxes",
+    "PlaneHoldTask",
+    "PostureTask",
+    "Task",
+    "build_ik",
+    "cone_sector_constraints",
+    "finger_plane_jacobian",
+    "finger_plane_position",
+    "fingertip_jacobian",
+    "fingertip_position",
+    "hand_state",
+    "hand_state_jacobian",
+    "out_of_plane_jacobian",
+    "out_of_plane_state",
+    "planar_sector_constraints",
+    "plane_axes",
+    "plane_normal_in_hand",
+    "safe_step",
+    "safety_offsets",
+    "solve_ik",
+]

@@ -1,0 +1,133 @@
+r"""The base of every limit and constraint of the QP (EQUATIONS.md §D.3).
+
+A limit contributes joint-velocity bounds ``(lb, ub)`` (:meth:`Limit.compute_qp_bounds`),
+inequality rows ``G\dot q \le h`` (:meth:`Limit.compute_qp_inequalities`), or both, and
+reports its *margins*: the quantities that must stay ``>= 0`` on every configuration the
+robot reaches, used by :func:`dualnav.kinematics.safe_step`.
+
+:class:`BarrierLimit` builds the discrete-time barrier rows of §D.3 from constraint
+functions ``c(q) \ge 0`` and their gradients:
+
+.. math::  -\nabla_q c\,\dot q \;\le\; \alpha\,\big(c(q) - m\big)/\Delta t,
+    \qquad 0<\alpha\le 1 ,
+
+with a safety offset ``m \ge 0`` (§D.3: "choose α and a safety margin so that linearization
+error cannot cross the bound"). To first order the rows keep ``c`` above ``m``; the
+second-order (curvature) error of one step, of order ``|\Delta p|^2``, then eats into
+``m`` instead of crossing ``c = 0``. Whatever remains is caught exactly by the safety step
+(:func:`dualnav.kinematics.safe_step`).
+
+Each row is divided by ``\|\nabla_q c\|`` (the same half-space, better conditioned for the
+solver, and the slack of the relaxed problem is then a velocity [m/s or rad/s] for every
+row). A row whose gradient vanishes (the constraint does not depend on ``q`` locally) is
+written as ``0 \le \max(\alpha c/\Delta t, 0)``, which always holds.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dualnav.errors import InvalidParameter
+from dualnav.kinematics.configuration import Configuration
+
+FloatArray = NDArray[np.float64]
+
+#: Gradient norms below this make a barrier row vacuous (see :class:`BarrierLimit`).
+MIN_GRADIENT_NORM = 1e-12
+
+
+class Limit(ABC):
+    """A limit of the QP.
+
+    Attributes:
+        name: a short name used in reports (``"joint_limits"``, ``"fingers"``).
+        hard: ``True`` when the limit is kept exactly even in the slack-relaxed problem.
+    """
+
+    name: str = "limit"
+    hard: bool = False
+
+    def compute_qp_bounds(
+        self, configuration: Configuration, dt: float
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """Joint-velocity bounds ``(lb, ub)``, each ``(nv,)``, or ``None`` (no bounds)."""
+        return None
+
+    def compute_qp_inequalities(
+        self, configuration: Configuration, dt: float
+    ) -> tuple[FloatArray, FloatArray] | None:
+        r"""Rows ``(G, h)`` of ``G\dot q \le h``, shapes ``(m, nv)`` and ``(m,)``, or ``None``."""
+        return None
+
+    def row_names(self) -> tuple[str, ...]:
+        """One name per row of :meth:`compute_qp_inequalities`."""
+        return ()
+
+    @abstractmethod
+    def compute_margins(self, configuration: Configuration) -> FloatArray:
+        """Quantities that must stay ``>= 0``, shape ``(p,)``."""
+
+    @abstractmethod
+    def margin_names(self) -> tuple[str, ...]:
+        """One name per margin, naming the constraint (finger, bound, hand pair)."""
+
+
+class BarrierLimit(Limit):
+    r"""Constraints ``c(q) \ge 0`` entered as discrete-time barrier rows.
+
+    Subclasses supply :meth:`compute_margins` (the values ``c``),
+    :meth:`compute_margin_jacobian` (``\nabla_q c``) and may set :attr:`offsets` (``m``, in
+    the units of ``c``); the rows are those of the module docstring, one per margin.
+
+    Args:
+        alpha: barrier rate ``\alpha`` in (0, 1]: the fraction of the margin that may be
+            consumed in one step (to first order).
+
+    Attributes:
+        offsets: the safety offsets ``m``, shape ``(p,)`` or scalar, >= 0.
+    """
+
+    hard = False
+
+    def __init__(self, alpha: float = 0.5) -> None:
+        if not (np.isfinite(alpha) and 0.0 < alpha <= 1.0):
+            raise InvalidParameter(f"barrier alpha = {alpha!r}: expected a value in (0, 1]")
+        self.alpha = float(alpha)
+        self.offsets: FloatArray | float = 0.0
+
+    @abstractmethod
+    def compute_margin_jacobian(self, configuration: Configuration) -> FloatArray:
+        r"""``\nabla_q c``, shape ``(p, nv)``: the rate of the margins is ``\nabla_q c\,\dot q``."""
+
+    def compute_margins_and_jacobian(
+        self, configuration: Configuration
+    ) -> tuple[FloatArray, FloatArray]:
+        """``(c, grad_q c)`` at once; override when one evaluation serves both."""
+        return self.compute_margins(configuration), self.compute_margin_jacobian(configuration)
+
+    def row_names(self) -> tuple[str, ...]:
+        """The barrier rows are the margins, in order."""
+        return self.margin_names()
+
+    def compute_qp_inequalities(
+        self, configuration: Configuration, dt: float
+    ) -> tuple[FloatArray, FloatArray] | None:
+        r"""Rows ``-\hat g\,\dot q \le \alpha (c - m) / (\Delta t\,\|g\|)``, ``\hat g = g/\|g\|``.
+
+        ``g = \nabla_q c``; shapes ``(p, nv)`` and ``(p,)``.
+        """
+        values, gradients = self.compute_margins_and_jacobian(configuration)
+        if values.size == 0:
+            return None
+        norms = np.linalg.norm(gradients, axis=1)
+        vacuous = norms < MIN_GRADIENT_NORM
+        scale = 1.0 / np.where(vacuous, 1.0, norms)
+        G = -gradients * scale[:, None]
+        h = self.alpha * (values - self.offsets) / dt * scale
+        if np.any(vacuous):
+            G[vacuous] = 0.0
+            h[vacuous] = np.maximum(h[vacuous], 0.0)
+        return G, h

@@ -1,0 +1,75 @@
+r"""The safety step: every constraint holds on the integrated configuration (EQUATIONS.md §D.3).
+
+The barrier rows of §D.3 are linearizations: a step that satisfies
+``-\nabla_q c\,\dot q \le \alpha c/\Delta t`` can still cross ``c = 0`` through the curvature
+of ``c(q)`` (e.g. ``c_1 = d_{\max}^2-\rho^2`` is concave in the fingertip position, and the
+fingertip position is nonlinear in ``q``). :func:`safe_step` therefore integrates the
+command, evaluates every margin of every limit **exactly** on the integrated configuration
+and, if one would go negative, halves the velocity and tries again, a few times; as a last
+resort the step is refused (scale 0, the robot stays where it is).
+
+The barrier rows keep a small safety offset inside each constraint (see
+:class:`~dualnav.kinematics.BarrierLimit`), so in practice the step is rarely scaled: in our
+random closed loops (EQUATIONS.md §D.3 tests) no tick needed it with a 1 % offset, against a
+third of the ticks, and fingers frozen on their boundary, without the offset.
+
+Acceptance rule: a margin that is ``>= 0`` now must stay ``>= 0``; a margin that is already
+negative (a start outside the allowed set) must not decrease. Hence, from a feasible start,
+every finger constraint stays ``>= 0`` along the closed loop by construction, and the joint
+limits, whose bounds are exact after integration (see
+:class:`~dualnav.kinematics.JointLimits`), hold exactly, since a scaled-down velocity stays
+inside bounds that contain 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.limits.limit import Limit
+
+FloatArray = NDArray[np.float64]
+
+
+def collect_margins(configuration: Configuration, limits: Sequence[Limit]) -> FloatArray:
+    """Every limit's margins at ``configuration``, concatenated, shape ``(p,)``."""
+    if not limits:
+        return np.zeros(0)
+    return np.concatenate([limit.compute_margins(configuration) for limit in limits])
+
+
+def safe_step(
+    configuration: Configuration,
+    velocity: FloatArray,
+    dt: float,
+    limits: Sequence[Limit],
+    max_halvings: int = 8,
+) -> tuple[FloatArray, float]:
+    r"""Integrate ``velocity`` for ``dt``, scaled back until every margin is acceptable.
+
+    Args:
+        configuration: the current configuration (not modified).
+        velocity: the commanded joint velocity, shape ``(nv,)``.
+        dt: step [s].
+        limits: the limits whose margins must stay acceptable.
+        max_halvings: how many times the velocity may be halved before the step is refused.
+
+    Returns:
+        ``(q_next, scale)``: the accepted configuration ``q \oplus s\,\dot q\,\Delta t``,
+        shape ``(nq,)``, and the scale ``s`` in ``{1, 1/2, ..., 2^{-max_halvings}, 0}``.
+    """
+    velocity = np.asarray(velocity, dtype=float)
+    floor = np.minimum(collect_margins(configuration, limits), 0.0)
+    candidate = configuration.scratch()
+    scale = 1.0
+    for _ in range(max_halvings + 1):
+        q_next = configuration.integrate(scale * velocity, dt)
+        candidate.update_placements(q_next)
+        margins = collect_margins(candidate, limits)
+        if np.all(margins >= floor):
+            return q_next, scale
+        scale *= 0.5
+    return np.array(configuration.q), 0.0

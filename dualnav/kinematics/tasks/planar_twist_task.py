@@ -1,0 +1,87 @@
+r"""The end effector's planar twist in the work plane (EQUATIONS.md §D.1, §D.2).
+
+Rows: ``\dot x = e_x\cdot v_H``, ``\dot y = e_y\cdot v_H`` and ``\dot\theta`` (the projected
+heading rate of §D.1). A unicycle command ``(u, \omega)`` of §A.7 / §C becomes the target
+
+.. math::  v^* = [u\cos\theta,\ u\sin\theta,\ \omega],
+
+with ``\theta`` measured at the current configuration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dualnav.errors import InvalidParameter
+from dualnav.kinematics.agent_states import (
+    Plane,
+    hand_state,
+    hand_state_jacobian,
+    plane_axes,
+    unit_vector,
+)
+from dualnav.kinematics.configuration import Configuration, Frame
+from dualnav.kinematics.tasks.task import Task
+
+FloatArray = NDArray[np.float64]
+
+
+class PlanarTwistTask(Task):
+    r"""Track a planar velocity ``[\dot x, \dot y, \dot\theta]`` of a hand in the work plane.
+
+    A pure velocity task: it holds no position reference, so its error is zero and only the
+    target set by :meth:`set_unicycle_command` or :meth:`set_feedforward` drives it.
+
+    Args:
+        hand_frame: the hand frame.
+        heading_axis: the heading axis ``a_H`` in the hand frame, shape ``(3,)``.
+        plane: the work plane (origin set).
+        position_cost: weight on the ``x, y`` rows [(m/s)^-2].
+        orientation_cost: weight on the ``theta`` row [(rad/s)^-2].
+    """
+
+    def __init__(
+        self,
+        hand_frame: Frame,
+        heading_axis: FloatArray,
+        plane: Plane,
+        position_cost: float = 1.0,
+        orientation_cost: float = 1.0,
+    ) -> None:
+        super().__init__(3, [position_cost, position_cost, orientation_cost], gain=0.0)
+        self.hand_frame = hand_frame
+        self.heading_axis = unit_vector(heading_axis, "heading_axis")
+        self.plane = plane_axes(plane)  # validated once, not on every tick
+        self._command: tuple[float, float] | None = (0.0, 0.0)
+
+    def set_unicycle_command(self, u: float, omega: float) -> None:
+        r"""Set the command: speed ``u`` [m/s] along the heading, turn rate ``\omega`` [rad/s]."""
+        if not (np.isfinite(u) and np.isfinite(omega)):
+            raise InvalidParameter(f"unicycle command (u={u!r}, omega={omega!r}): expected finite")
+        self._command = (float(u), float(omega))
+
+    def set_feedforward(self, velocity: FloatArray) -> None:
+        r"""Set ``[\dot x, \dot y, \dot\theta]`` [m/s, m/s, rad/s] ; replaces the command."""
+        super().set_feedforward(velocity)
+        self._command = None
+
+    def compute_error(self, configuration: Configuration) -> FloatArray:
+        """Zero, shape ``(3,)``: the task tracks a velocity, not a pose."""
+        return np.zeros(3)
+
+    def compute_value(self, configuration: Configuration) -> FloatArray:
+        r"""The measured state ``[x, y, \theta]`` whose rate the rows are, shape ``(3,)``."""
+        return hand_state(configuration, self.hand_frame, self.heading_axis, self.plane)
+
+    def compute_jacobian(self, configuration: Configuration) -> FloatArray:
+        """Rows ``e_x^T J^v``, ``e_y^T J^v`` and the heading row of §D.1, shape ``(3, nv)``."""
+        return hand_state_jacobian(configuration, self.hand_frame, self.heading_axis, self.plane)
+
+    def compute_target_velocity(self, configuration: Configuration) -> FloatArray:
+        r"""``[u\cos\theta, u\sin\theta, \omega]`` at the measured ``\theta``."""
+        if self._command is None:
+            return self._feedforward.copy()
+        u, omega = self._command
+        theta = self.compute_value(configuration)[2]
+        return np.array([u * np.cos(theta), u * np.sin(theta), omega])
