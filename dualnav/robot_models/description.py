@@ -28,6 +28,25 @@ def _unit(vector: object, what: str) -> FloatArray:
     return array / norm
 
 
+def _optional_offset(
+    parent: str | None, offset: object, owner: str, parent_key: str, offset_key: str
+) -> FloatArray | None:
+    """Check that ``parent`` and ``offset`` come together; return the offset as an array."""
+    if (parent is None) != (offset is None):
+        raise RobotDescriptionError(
+            f"{owner}: {parent_key} = {parent!r}, {offset_key} = {offset!r}: "
+            "expected both or neither"
+        )
+    if offset is None:
+        return None
+    array = np.asarray(offset, dtype=float)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise RobotDescriptionError(
+            f"{owner}: {offset_key} = {offset!r}: expected 3 finite numbers"
+        )
+    return array
+
+
 @dataclass(frozen=True)
 class SectorDescription:
     """A fingertip's default allowed set, relative to its hand (EQUATIONS.md §B.3, §D.4).
@@ -61,11 +80,16 @@ class FingerDescription:
 
     Attributes:
         name: short name, unique within the hand (``"index"``).
-        tip_frame: the fingertip frame in the URDF.
+        tip_frame: the fingertip frame in the URDF, or (with ``tip_parent``) the name of the
+            operational frame the loader adds to the model.
         joints: the finger's joints, base to tip.
         sector: its default allowed set.
         direction: nominal direction ``n_j`` in the hand frame (3-D fingers, §D.4);
             for planar fingers it is derived from ``sector.center_deg`` and the plane axes.
+        tip_parent: optional frame the fingertip point is attached to (for URDFs without
+            fingertip frames); the loader adds the frame ``tip_frame`` there.
+        tip_offset: the fingertip point in ``tip_parent``'s frame [m], shape ``(3,)``;
+            given exactly when ``tip_parent`` is.
     """
 
     name: str
@@ -73,12 +97,18 @@ class FingerDescription:
     joints: tuple[str, ...]
     sector: SectorDescription
     direction: FloatArray | None = None
+    tip_parent: str | None = None
+    tip_offset: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.direction is not None:
             object.__setattr__(
                 self, "direction", _unit(self.direction, f"finger {self.name}: direction")
             )
+        offset = _optional_offset(
+            self.tip_parent, self.tip_offset, f"finger {self.name}", "tip_parent", "tip_offset"
+        )
+        object.__setattr__(self, "tip_offset", offset)
 
 
 @dataclass(frozen=True)
@@ -96,6 +126,11 @@ class HandDescription:
         fingers: the hand's fingers.
         finger_model: ``"planar"`` (fingertips move in the finger plane, §B) or ``"3d"``
             (§D.4).
+        frame_parent: optional frame the hand frame is attached to (for URDFs without a
+            palm frame); the loader adds the operational frame ``frame`` there, with the
+            parent's orientation (the axes above are then the parent's axes).
+        frame_offset: the hand frame origin in ``frame_parent``'s frame [m], shape ``(3,)``;
+            given exactly when ``frame_parent`` is.
     """
 
     name: str
@@ -106,9 +141,21 @@ class HandDescription:
     finger_plane_y: FloatArray
     fingers: tuple[FingerDescription, ...] = ()
     finger_model: str = "planar"
+    frame_parent: str | None = None
+    frame_offset: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "heading_axis", _unit(self.heading_axis, f"{self.name}: heading_axis"))
+        object.__setattr__(
+            self, "heading_axis", _unit(self.heading_axis, f"{self.name}: heading_axis")
+        )
+        offset = _optional_offset(
+            self.frame_parent,
+            self.frame_offset,
+            f"hand {self.name}",
+            "frame_parent",
+            "frame_offset",
+        )
+        object.__setattr__(self, "frame_offset", offset)
         fx = _unit(self.finger_plane_x, f"{self.name}: finger_plane_x")
         fy = _unit(self.finger_plane_y, f"{self.name}: finger_plane_y")
         if abs(float(fx @ fy)) > 1e-6:
@@ -152,14 +199,17 @@ class WorkPlane:
         ey = _unit(self.y_axis, "work_plane.y_axis")
         if abs(float(ex @ ey)) > 1e-6:
             raise RobotDescriptionError(
-                f"work_plane: x_axis and y_axis must be orthogonal (dot product {float(ex @ ey):.3g})"
+                "work_plane: x_axis and y_axis must be orthogonal "
+                f"(dot product {float(ex @ ey):.3g})"
             )
         object.__setattr__(self, "x_axis", ex)
         object.__setattr__(self, "y_axis", ey)
         if self.origin is not None:
             origin = np.asarray(self.origin, dtype=float)
             if origin.shape != (3,) or not np.all(np.isfinite(origin)):
-                raise RobotDescriptionError(f"work_plane.origin = {self.origin!r}: expected 3 finite numbers")
+                raise RobotDescriptionError(
+                    f"work_plane.origin = {self.origin!r}: expected 3 finite numbers"
+                )
             object.__setattr__(self, "origin", origin)
 
     @property
