@@ -1,0 +1,457 @@
+r"""The closed loop on the robot: laws -> task targets -> QP -> joint velocities (§D).
+
+One :meth:`Controller.step` is one control tick:
+
+1. measure the agent states from ``q`` (EQUATIONS.md §D.1): each hand's work-plane pose
+   ``(x, y, theta)`` and each fingertip's position relative to its hand;
+2. evaluate each agent's law with only what that agent may know (decentralized): a hand
+   uses its own pose, its goal (or its leader's pose) and the other hands' positions
+   (§A or §C); a fingertip uses its own relative position and, with a spacing, the other
+   fingertips of its hand (§B, or §D.4 for 3-D hands);
+3. turn the outputs into task targets (§D.2): planar twists for the hands, a height/tilt
+   hold, fingertip velocities in each hand's frame, a weak posture term;
+4. solve the QP (§D.3) under joint position/velocity bounds and the fingertip sector rows,
+   with the infeasibility policy of :func:`dualnav.kinematics.solve_ik`;
+5. integrate ``q`` with ``pin.integrate`` (after the safety step).
+
+A law that cannot be evaluated (a hand pushed into an obstacle by tracking error) gives
+that agent a zero command for the tick and is reported; nothing raises out of the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dualnav.control.robot_scenario import RobotScenario, initial_configuration
+from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
+from dualnav.kinematics import (
+    Configuration,
+    FingerConstraint,
+    FingertipCone,
+    FingertipSector,
+    FingertipTask,
+    FingertipTask3D,
+    HandSeparation,
+    JointLimits,
+    PlanarTwistTask,
+    PlaneHoldTask,
+    PostureTask,
+    hand_state,
+    solve_ik,
+)
+from dualnav.navigation import (
+    ConeSector,
+    DynamicNavigation,
+    FingerNavigation,
+    FingerNavigation3D,
+    NonholonomicNavigation,
+    Sector,
+)
+from dualnav.navigation.formation import Formation
+from dualnav.robot_models.description import WorkPlane
+
+
+@dataclass(frozen=True)
+class FingerAgent:
+    """One fingertip agent: its hand, finger name, frame and allowed set."""
+
+    hand: str
+    name: str
+    tip_frame: str
+    sector: Sector | ConeSector
+    goal: np.ndarray
+    commanded: bool  # whether the scenario gave it a goal (else it holds its start)
+
+    @property
+    def label(self) -> str:
+        """``hand.finger``: the agent's name in outputs."""
+        return f"{self.hand}.{self.name}"
+
+
+@dataclass
+class Tick:
+    """What one control tick measured, decided and commanded.
+
+    Attributes:
+        q: the measured configuration, shape ``(nq,)``.
+        velocity: joint velocity command [rad/s], shape ``(nv,)``.
+        q_next: ``q`` integrated over ``dt`` with ``velocity``, shape ``(nq,)``.
+        status: QP status: ``"optimal"``, ``"relaxed"`` or ``"zero"``.
+        reason: why the tick is not optimal, or which law could not be evaluated.
+        hand_states: hands' ``(x, y, theta)`` in the work plane, shape ``(H, 3)``.
+        hand_speeds: dynamic law's speed state ``v`` [m/s] (zeros for §A), shape ``(H,)``.
+        hand_controls: ``(u, omega)`` of each hand's law, shape ``(H, 2)``.
+        hand_phi: each hand's navigation function, shape ``(H,)``.
+        finger_positions: fingertips relative to their hands, shape ``(F, 2 | 3)``.
+        finger_controls: law (12) velocities, shape ``(F, 2 | 3)``.
+        finger_phi: shape ``(F,)``.
+        finger_margins: ``d_max - rho``, ``rho - d_min`` [m], angle margin [rad], ``(F, 3)``.
+        hand_separation: distance between the first two hand frames [m].
+        elapsed_s: wall time of the tick [s].
+    """
+
+    q: np.ndarray
+    velocity: np.ndarray
+    q_next: np.ndarray
+    status: str
+    reason: str
+    hand_states: np.ndarray
+    hand_speeds: np.ndarray
+    hand_controls: np.ndarray
+    hand_phi: np.ndarray
+    finger_positions: np.ndarray
+    finger_controls: np.ndarray
+    finger_phi: np.ndarray
+    finger_margins: np.ndarray
+    hand_separation: float
+    elapsed_s: float = 0.0
+    hand_goals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+class Controller:
+    """The decentralized navigation-function controller of a dual-arm robot (§D).
+
+    Args:
+        robot: a loaded :class:`~dualnav.robot_models.Robot`.
+        scenario: goals, laws, parameters and QP settings.
+        q0: start configuration, shape ``(nq,)``; ``None``: the scenario's initial one.
+            It fixes the work plane's default origin, the height/tilt references and the
+            goals of the fingers the scenario does not name.
+    """
+
+    def __init__(self, robot: Any, scenario: RobotScenario, q0: np.ndarray | None = None) -> None:
+        self.robot = robot
+        self.scenario = scenario
+        self.dt = scenario.dt
+        model = robot.model
+        self.q0 = (initial_configuration(robot, scenario) if q0 is None
+                   else self._check_q(np.asarray(q0, dtype=float)))
+        self.configuration = Configuration(model, q=self.q0)
+        description = robot.description
+        self.hands = list(description.hands)
+        self.plane = self._work_plane(description.work_plane)
+        self._build_hand_law()
+        self._build_fingers()
+        self._build_qp()
+        self.speeds = np.zeros(len(self.hand_names))  # §C speed state v_i
+        self._rates = None
+        if self.hand_law == "dynamic":
+            from dualnav.navigation import ThetaNhRate
+
+            self._rates = [ThetaNhRate() for _ in self.hand_names]
+
+    # ------------------------------------------------------------------ set-up
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        model = self.robot.model
+        if q.shape != (model.nq,):
+            raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
+        if not np.all(np.isfinite(q)):
+            raise InvalidParameter(f"q contains NaN or infinite values at indices "
+                                   f"{np.flatnonzero(~np.isfinite(q)).tolist()}")
+        return q.copy()
+
+    def _work_plane(self, default: WorkPlane) -> WorkPlane:
+        spec = self.scenario.work_plane or {}
+        x_axis = spec.get("x_axis", default.x_axis)
+        y_axis = spec.get("y_axis", default.y_axis)
+        origin = spec.get("origin", default.origin)
+        if origin is None:
+            positions = [self.configuration.get_frame_position(h.frame) for h in self.hands]
+            origin = np.mean(positions, axis=0)
+        try:
+            return WorkPlane(origin=np.asarray(origin, float), x_axis=np.asarray(x_axis, float),
+                             y_axis=np.asarray(y_axis, float))
+        except InvalidParameter as exc:
+            raise ScenarioError(f"work_plane: {exc}") from exc
+
+    def _build_hand_law(self) -> None:
+        sc = self.scenario
+        known = [h.name for h in self.hands]
+        for name in sc.hands:
+            if name not in known:
+                raise ScenarioError(f"arms.{name}: robot {self.robot.name} has no hand {name!r}; "
+                                    "its hands are: " + ", ".join(known))
+        self.hand_names = [h.name for h in self.hands]
+        self.hand_law = sc.hand_law
+        self.hand_states0 = self.measure_hands(self.configuration)
+        index = {n: i for i, n in enumerate(self.hand_names)}
+        params = self._law_params()
+        if self.hand_law == "dynamic":
+            goals = np.array([sc.hands[n].goal if n in sc.hands else self.hand_states0[i]
+                              for i, n in enumerate(self.hand_names)], dtype=float)
+            radii = np.array([sc.hands[n].radius if n in sc.hands else 0.05
+                              for n in self.hand_names])
+            self.hand_nav: Any = DynamicNavigation(params, goals, radii, names=self.hand_names)
+        else:
+            goals_list: list[Any] = []
+            formations: list[Any] = []
+            for i, name in enumerate(self.hand_names):
+                spec = sc.hands.get(name)
+                if spec is not None and spec.follow is not None:
+                    goals_list.append(None)
+                    formations.append(Formation(index[spec.follow.agent],
+                                                np.array(spec.follow.matrix, float),
+                                                np.array(spec.follow.offset, float)))
+                else:
+                    goal = spec.goal if spec is not None else self.hand_states0[i]
+                    goals_list.append(np.array(goal, dtype=float))
+                    formations.append(None)
+            self.hand_nav = NonholonomicNavigation(params, goals_list, formations, sc.obstacles,
+                                                   names=self.hand_names)
+            self.hand_law = "nonholonomic"
+        for i, name in enumerate(self.hand_names):
+            try:
+                self._evaluate_hand(i, self.hand_states0)
+            except ConstraintViolation as exc:
+                raise ScenarioError(f"arms: the start pose of hand {name!r} "
+                                    f"{np.round(self.hand_states0[i], 4).tolist()} is outside "
+                                    f"the allowed set: {exc}") from exc
+
+    def _law_params(self) -> Any:
+        from dualnav.control.planar_scenario import _make_params
+
+        law = self.scenario.hand_law or "nonholonomic"
+        return _make_params(law, self.scenario.hand_params)
+
+    def _build_fingers(self) -> None:
+        sc = self.scenario
+        from dualnav.control.planar_scenario import _make_params
+
+        self.finger_params = _make_params("fingers", sc.finger_params)
+        for hand_name, fingers in sc.fingers.items():
+            hand = next((h for h in self.hands if h.name == hand_name), None)
+            if hand is None:
+                raise ScenarioError(f"fingers.{hand_name}: robot {self.robot.name} has no hand "
+                                    f"{hand_name!r}; its hands are: " + ", ".join(self.hand_names))
+            names = [f.name for f in hand.fingers]
+            for finger_name in fingers:
+                if finger_name not in names:
+                    raise ScenarioError(f"fingers.{hand_name}.{finger_name}: hand {hand_name!r} "
+                                        "has no such finger; its fingers are: " + ", ".join(names))
+        self.fingers: list[FingerAgent] = []
+        self.finger_laws: list[tuple[Any, list[int]]] = []  # (law, agent indices) per hand
+        tips: list[Any] = []
+        for hand in self.hands:
+            three_d = hand.finger_model == "3d"
+            specs = sc.fingers.get(hand.name, {})
+            agents: list[FingerAgent] = []
+            for finger in hand.fingers:
+                spec = specs.get(finger.name)
+                s = spec.sector if spec is not None and spec.sector is not None else finger.sector
+                if three_d:
+                    direction = finger.direction
+                    if direction is None:
+                        c = math.radians(s.center_deg)
+                        direction = math.cos(c) * hand.finger_plane_x + math.sin(c) * hand.finger_plane_y
+                    sector: Any = ConeSector(np.asarray(direction, float),
+                                             math.radians(s.half_angle_deg), s.d_min, s.d_max)
+                    tips.append(FingertipCone(hand.frame, finger.tip_frame, sector.direction,
+                                              sector.half_angle, s.d_min, s.d_max))
+                else:
+                    sector = Sector.from_degrees(s.center_deg, s.half_angle_deg, s.d_min, s.d_max)
+                    tips.append(FingertipSector(hand.frame, finger.tip_frame, hand.finger_plane_x,
+                                                hand.finger_plane_y, sector.center,
+                                                sector.half_angle, s.d_min, s.d_max,
+                                                self.finger_params.angle))
+                goal = None if spec is None else np.asarray(spec.goal, float)
+                agents.append(FingerAgent(hand.name, finger.name, finger.tip_frame, sector,
+                                          goal if goal is not None else np.zeros(3 if three_d else 2),
+                                          spec is not None))
+            self.fingers.extend(agents)
+        self.finger_constraint = FingerConstraint(tips, alpha=sc.qp["barrier_alpha"]) if tips else None
+        positions = self.measure_fingers(self.configuration)
+        # Fingers without a goal hold their start position (a zero-velocity target).
+        start = 0
+        for hand in self.hands:
+            count = len(hand.fingers)
+            idx = list(range(start, start + count))
+            start += count
+            if not idx:
+                continue
+            three_d = hand.finger_model == "3d"
+            dim = 3 if three_d else 2
+            goals = []
+            for i in idx:
+                agent = self.fingers[i]
+                if agent.commanded:
+                    if agent.goal.shape != (dim,):
+                        raise ScenarioError(
+                            f"fingers.{agent.label}.goal = {agent.goal.tolist()}: expected {dim} "
+                            f"numbers ({'3-D' if three_d else 'planar'} fingers of hand {hand.name})")
+                    goals.append(agent.goal)
+                else:
+                    goals.append(positions[i, :dim].copy())
+            sectors = [self.fingers[i].sector for i in idx]
+            names = [self.fingers[i].label for i in idx]
+            law_class = FingerNavigation3D if three_d else FingerNavigation
+            law = law_class(self.finger_params, sectors, np.array(goals), names=names)
+            self.finger_laws.append((law, idx))
+            local = positions[idx, :dim]
+            for j, i in enumerate(idx):
+                try:
+                    law.evaluate(j, local)
+                except ConstraintViolation as exc:
+                    raise ScenarioError(f"fingers: fingertip {self.fingers[i].label} starts outside "
+                                        f"its allowed set: {exc}") from exc
+
+    def _build_qp(self) -> None:
+        sc = self.scenario
+        model = self.robot.model
+        self.twist_tasks = [PlanarTwistTask(h.frame, h.heading_axis, self.plane,
+                                            position_cost=sc.qp["hand_weight"],
+                                            orientation_cost=sc.qp["hand_weight"])
+                            for h in self.hands]
+        self.hold_tasks = [PlaneHoldTask.from_configuration(self.configuration, h.frame, self.plane,
+                                                            gain=sc.qp["plane_gain"])
+                           for h in self.hands]
+        self.finger_tasks: list[Any] = []
+        for hand in self.hands:
+            for finger in hand.fingers:
+                if hand.finger_model == "3d":
+                    self.finger_tasks.append(FingertipTask3D(hand.frame, finger.tip_frame,
+                                                             cost=sc.qp["finger_weight"]))
+                else:
+                    self.finger_tasks.append(FingertipTask(hand.frame, finger.tip_frame,
+                                                           hand.finger_plane_x, hand.finger_plane_y,
+                                                           cost=sc.qp["finger_weight"]))
+        self.posture_task = PostureTask(self.q0, cost=max(sc.qp["posture_weight"], 0.0))
+        self.tasks = [*self.twist_tasks, *self.hold_tasks, *self.finger_tasks]
+        if sc.qp["posture_weight"] > 0:
+            self.tasks.append(self.posture_task)
+        self.limits: list[Any] = [JointLimits(model)]
+        if self.finger_constraint is not None:
+            self.limits.append(self.finger_constraint)
+        if sc.qp["hand_separation"] > 0 and len(self.hands) >= 2:
+            self.limits.append(HandSeparation(self.hands[0].frame, self.hands[1].frame,
+                                              sc.qp["hand_separation"],
+                                              alpha=sc.qp["barrier_alpha"]))
+
+    # ------------------------------------------------------------------ measuring
+    def measure_hands(self, configuration: Configuration) -> np.ndarray:
+        """Each hand's ``(x, y, theta)`` in the work plane (§D.1), shape ``(H, 3)``."""
+        plane = getattr(self, "plane", None)
+        if plane is None:
+            plane = self._work_plane(self.robot.description.work_plane)
+            self.plane = plane
+        return np.array([hand_state(configuration, h.frame, h.heading_axis, plane)
+                         for h in self.hands])
+
+    def measure_fingers(self, configuration: Configuration) -> np.ndarray:
+        """Fingertips relative to their hands (finger plane, or hand frame for 3-D), ``(F, 3)``."""
+        if self.finger_constraint is None:
+            return np.zeros((0, 3))
+        return self.finger_constraint.compute_positions(configuration)
+
+    # ------------------------------------------------------------------ the tick
+    def _evaluate_hand(self, i: int, states: np.ndarray) -> tuple[float, float, float]:
+        if self.hand_law == "dynamic":
+            full = np.column_stack([states, getattr(self, "speeds", np.zeros(len(states)))])
+            c = self.hand_nav.control(i, full, 0.0)
+            return c.u, c.omega, c.phi
+        c = self.hand_nav.control(i, states)
+        return c.u, c.omega, c.phi
+
+    def step(self, q: np.ndarray) -> Tick:
+        """One control tick at the measured configuration ``q``; never raises on bad luck.
+
+        Raises:
+            InvalidParameter: ``q`` has the wrong shape or is not finite.
+        """
+        start = time.perf_counter()
+        q = self._check_q(np.asarray(q, dtype=float))
+        config = self.configuration
+        config.update(q)
+        reasons: list[str] = []
+        states = self.measure_hands(config)
+        n_h = len(self.hands)
+        controls = np.zeros((n_h, 2))
+        phi = np.full(n_h, np.nan)
+        goals = np.zeros((n_h, 3))
+        commands = np.zeros((n_h, 2))  # (speed along the heading, turn rate) sent to the QP
+        for i in range(n_h):
+            try:
+                if self.hand_law == "dynamic":
+                    full = np.column_stack([states, self.speeds])
+                    c = self.hand_nav.control(i, full, 0.0)
+                    rate = self._rates[i].update(c.theta_nh, self.dt) if self._rates else 0.0
+                    controls[i] = (c.u, c.omega + rate)
+                    phi[i] = c.phi
+                    self.speeds[i] = _hold_speed(float(self.speeds[i]), c.damping, c.drive, self.dt,
+                                                 self.hand_nav.params.reading == "R0")
+                    commands[i] = (self.speeds[i], c.omega + rate)
+                    goals[i] = self.hand_nav.goals[i] if hasattr(self.hand_nav, "goals") else 0.0
+                else:
+                    c = self.hand_nav.control(i, states)
+                    controls[i] = (c.u, c.omega)
+                    commands[i] = (c.u, c.omega)
+                    phi[i] = c.phi
+                    goals[i] = self.hand_nav.goal(i, states)
+            except ConstraintViolation as exc:
+                reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
+                if self.hand_law == "dynamic":
+                    self.speeds[i] = 0.0
+            self.twist_tasks[i].set_unicycle_command(float(commands[i, 0]), float(commands[i, 1]))
+        positions = self.measure_fingers(config)
+        n_f = len(self.fingers)
+        dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
+        finger_controls = np.zeros((n_f, dim))
+        finger_phi = np.full(n_f, np.nan)
+        finger_margins = np.zeros((n_f, 3))
+        for law, idx in self.finger_laws:
+            ldim = law.goals.shape[1]
+            local = positions[idx, :ldim]
+            for j, i in enumerate(idx):
+                m = law.margins(j, local[j])
+                finger_margins[i] = (m.d_max, m.d_min, m.angle)
+                try:
+                    value = law.evaluate(j, local)
+                    u = -law.params.K * value.gradient
+                    finger_phi[i] = value.phi
+                except ConstraintViolation as exc:
+                    reasons.append(f"finger {self.fingers[i].label}: {exc}; holding it")
+                    u = np.zeros(ldim)
+                finger_controls[i, :ldim] = u
+                task = self.finger_tasks[i]
+                if isinstance(task, FingertipTask3D):
+                    task.set_feedforward(u)
+                else:
+                    task.set_target_velocity(u)
+        result = solve_ik(config, self.tasks, self.limits, self.dt, solver=self.scenario.solver,
+                          damping=self.scenario.qp["damping"])
+        if result.info.reason:
+            reasons.append(result.info.reason)
+        q_next = result.q_next if result.q_next is not None else config.integrate(result.velocity, self.dt)
+        separation = (float(np.linalg.norm(config.get_frame_position(self.hands[0].frame)
+                                           - config.get_frame_position(self.hands[1].frame)))
+                      if n_h >= 2 else math.inf)
+        return Tick(q=q, velocity=result.velocity, q_next=q_next, status=result.status,
+                    reason="; ".join(reasons), hand_states=states, hand_speeds=self.speeds.copy(),
+                    hand_controls=controls, hand_phi=phi, finger_positions=positions[:, :dim],
+                    finger_controls=finger_controls, finger_phi=finger_phi,
+                    finger_margins=finger_margins, hand_separation=separation,
+                    elapsed_s=time.perf_counter() - start, hand_goals=goals)
+
+
+def _hold_speed(v: float, damping: float, drive: float, dt: float, set_valued: bool) -> float:
+    """Exact ``v`` after ``dt`` of ``v' = -a v + b`` (§C), R0's sgn(v) set-valued at 0."""
+    if set_valued:
+        if v == 0.0:
+            return 0.0
+        c = abs(drive)
+        s = 1.0 if v > 0 else -1.0
+        speed = abs(v)
+        if damping > 0:
+            k = c / damping
+            new = (speed + k) * math.exp(-damping * dt) - k
+        else:
+            new = speed - c * dt
+        return s * max(new, 0.0)
+    if damping > 0:
+        v_inf = drive / damping
+        return v_inf + (v - v_inf) * math.exp(-damping * dt)
+    return v + drive * dt

@@ -1,0 +1,261 @@
+"""A whole robot scenario: the controller in closed loop, logged (``dualnav run``).
+
+The simulated robot is perfect (the next measured ``q`` is the integrated command), so the
+run shows what the controller does, not a plant model. Outputs (SCENARIOS.md §2):
+``trajectory.csv`` (t, joint positions by joint name, agent states), ``metrics.json``,
+``plot.png`` and, with ``html``, ``animation.html``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dualnav.control.controller import Controller, Tick
+from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario
+from dualnav.navigation.core import wrap_angle
+
+ProgressCallback = Callable[[float, float], None]
+
+
+@dataclass
+class RobotRun:
+    """The logged ticks of a robot run and how it ended."""
+
+    scenario: RobotScenario
+    controller: Controller
+    times: np.ndarray
+    ticks: list[Tick]
+    status: str
+    message: str
+    wall_time_s: float
+
+
+def load_robot_for(scenario: RobotScenario) -> Any:
+    """The robot a scenario names: bundled name or a description path (relative to the file)."""
+    from dualnav.robot_models import list_robots, load_robot
+
+    name = scenario.robot
+    if name in list_robots():
+        return load_robot(name)
+    path = Path(name)
+    if not path.is_absolute():
+        path = scenario.base_dir / path
+    return load_robot(path)
+
+
+def simulate_robot(
+    scenario: RobotScenario,
+    robot: Any = None,
+    progress: ProgressCallback | None = None,
+    duration: float | None = None,
+) -> RobotRun:
+    """Run the controller for the scenario's duration; Ctrl-C stops with what was gathered."""
+    robot = robot if robot is not None else load_robot_for(scenario)
+    controller = Controller(robot, scenario)
+    duration = duration if duration is not None else scenario.duration
+    n_ticks = int(math.floor(duration / scenario.dt + 1e-9))
+    ticks: list[Tick] = []
+    q = controller.q0
+    status, message = "completed", ""
+    start = time.perf_counter()
+    last = start
+    try:
+        for n in range(n_ticks + 1):
+            tick = controller.step(q)
+            ticks.append(tick)
+            q = tick.q_next
+            now = time.perf_counter()
+            if progress is not None and now - last > 0.5:
+                last = now
+                progress(n * scenario.dt, duration)
+    except KeyboardInterrupt:
+        status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+    times = scenario.dt * np.arange(len(ticks))
+    return RobotRun(scenario, controller, times, ticks, status, message,
+                    time.perf_counter() - start)
+
+
+def trajectory_columns(run: RobotRun) -> list[str]:
+    """``t``, joint positions by joint name, then hands and fingertips by agent name."""
+    ctrl = run.controller
+    model = ctrl.robot.model
+    columns = ["t"]
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        name = model.names[j]
+        columns += [name] if joint.nq == 1 else [f"{name}[{k}]" for k in range(joint.nq)]
+    for name in ctrl.hand_names:
+        columns += [f"{name}.x", f"{name}.y", f"{name}.theta"]
+        if ctrl.hand_law == "dynamic":
+            columns.append(f"{name}.v")
+        columns += [f"{name}.phi", f"{name}.u", f"{name}.omega"]
+    three_d = any(h.finger_model == "3d" for h in ctrl.hands)
+    axes = ("x", "y", "z") if three_d else ("x", "y")
+    for finger in ctrl.fingers:
+        columns += [f"{finger.label}.{a}" for a in axes] + [f"{finger.label}.phi"]
+        columns += [f"{finger.label}.u{a}" for a in axes]
+    return columns
+
+
+def _row(run: RobotRun, t: float, tick: Tick) -> list[float]:
+    ctrl = run.controller
+    row = [t, *tick.q.tolist()]
+    for i in range(len(ctrl.hand_names)):
+        row += tick.hand_states[i].tolist()
+        if ctrl.hand_law == "dynamic":
+            row.append(float(tick.hand_speeds[i]))
+        row += [float(tick.hand_phi[i]), *tick.hand_controls[i].tolist()]
+    for i in range(len(ctrl.fingers)):
+        row += tick.finger_positions[i].tolist() + [float(tick.finger_phi[i])]
+        row += tick.finger_controls[i].tolist()
+    return row
+
+
+def write_trajectory(path: Path, run: RobotRun) -> None:
+    """``trajectory.csv`` with full-precision floats."""
+    lines = [",".join(trajectory_columns(run))]
+    lines += [",".join(map(repr, _row(run, float(t), tick))) for t, tick in zip(run.times, run.ticks)]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _none_if_inf(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def robot_metrics(run: RobotRun) -> dict[str, Any]:
+    """``metrics.json`` of a robot run (SCENARIOS.md §2)."""
+    ctrl = run.controller
+    model = ctrl.robot.model
+    ticks = run.ticks
+    qs = np.array([t.q for t in ticks] + [ticks[-1].q_next]) if ticks else np.zeros((0, model.nq))
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    bounded = np.isfinite(lower) & np.isfinite(upper) & (upper < 1e10)
+    joint_margin = float(np.min(np.minimum(qs[:, bounded] - lower[bounded],
+                                           upper[bounded] - qs[:, bounded]))) if qs.size else math.nan
+    hand_states = np.array([t.hand_states for t in ticks])
+    final = ticks[-1]
+    agents: dict[str, Any] = {}
+    separation = min((t.hand_separation for t in ticks), default=math.inf)
+    obstacles = ctrl.scenario.obstacles
+    collision = False
+    for i, name in enumerate(ctrl.hand_names):
+        xy = hand_states[:, i, :2]
+        goal = final.hand_goals[i]
+        others = [np.min(np.linalg.norm(xy - hand_states[:, j, :2], axis=1))
+                  for j in range(len(ctrl.hand_names)) if j != i]
+        clearance = (min(float(np.min(np.linalg.norm(xy - o.center, axis=1))) - o.radius
+                         for o in obstacles) if obstacles else math.inf)
+        collision = collision or clearance <= 0
+        agents[name] = {
+            "final_position_error": float(np.linalg.norm(final.hand_states[i, :2] - goal[:2])),
+            "final_heading_error": abs(wrap_angle(float(final.hand_states[i, 2] - goal[2]))),
+            "min_distance_to_agents": _none_if_inf(min(others, default=math.inf)),
+            "min_obstacle_clearance": _none_if_inf(clearance),
+            "min_margin": None,
+            "path_length": float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))),
+        }
+    margins_all = np.array([t.finger_margins for t in ticks]) if ctrl.fingers else None
+    finger_min = {"d_max": None, "d_min": None, "angle": None}
+    for i, finger in enumerate(ctrl.fingers):
+        pos = np.array([t.finger_positions[i] for t in ticks])
+        m = margins_all[:, i, :].min(axis=0)
+        law, idx = next((law, idx) for law, idx in ctrl.finger_laws if i in idx)
+        goal = law.goals[idx.index(i)]
+        others = [np.min(np.linalg.norm(pos - np.array([t.finger_positions[j] for t in ticks]), axis=1))
+                  for j in idx if j != i]
+        agents[finger.label] = {
+            "final_position_error": float(np.linalg.norm(final.finger_positions[i] - goal)),
+            "final_heading_error": None,
+            "min_distance_to_agents": _none_if_inf(min(others, default=math.inf)),
+            "min_obstacle_clearance": None,
+            "min_margin": {"d_max": float(m[0]), "d_min": float(m[1]), "angle": float(m[2])},
+            "path_length": float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))),
+        }
+    if margins_all is not None:
+        overall = margins_all.reshape(-1, 3).min(axis=0)
+        finger_min = {"d_max": float(overall[0]), "d_min": float(overall[1]),
+                      "angle": float(overall[2])}
+    elapsed = np.array([t.elapsed_s for t in ticks]) * 1e6
+    failures = sum(t.status != "optimal" for t in ticks)
+    violation = any(v is not None and v < 0 for v in finger_min.values()) or joint_margin < -1e-9
+    return {
+        "scenario": ctrl.scenario.name,
+        "robot": ctrl.robot.name,
+        "law": ctrl.hand_law,
+        "solver": ctrl.scenario.solver,
+        "duration": ctrl.scenario.duration,
+        "simulated_time": float(run.times[-1]) if len(run.times) else 0.0,
+        "wall_time_s": round(run.wall_time_s, 3),
+        "status": run.status,
+        "complete": run.status == "completed",
+        "message": run.message,
+        "collision": bool(collision),
+        "constraint_violation": bool(violation),
+        "ticks": len(ticks),
+        "qp_failures": int(failures),
+        "qp_relaxed": int(sum(t.status == "relaxed" for t in ticks)),
+        "qp_zero": int(sum(t.status == "zero" for t in ticks)),
+        "min_joint_limit_margin": joint_margin,
+        "min_finger_margin": finger_min,
+        "min_hand_separation": _none_if_inf(separation),
+        "tick_time_us": {"median": float(np.median(elapsed)) if elapsed.size else None,
+                         "p99": float(np.percentile(elapsed, 99)) if elapsed.size else None},
+        "agents": agents,
+    }
+
+
+def run_robot_scenario(
+    source: str,
+    text: str,
+    out_dir: Path | None = None,
+    html: bool = False,
+    viewer: bool = False,
+    progress: ProgressCallback | None = None,
+    plot: bool = True,
+) -> tuple[dict[str, Any], Path]:
+    """Load, run and write a robot scenario's outputs; returns the metrics and the folder."""
+    scenario = load_robot_scenario(source, text)
+    if source and not source.startswith("built-in"):
+        scenario = _with_base(scenario, Path(source).parent)
+    robot = load_robot_for(scenario)
+    out = out_dir if out_dir is not None else Path("out") / scenario.name
+    out.mkdir(parents=True, exist_ok=True)
+    live = None
+    if viewer:
+        from dualnav.viz.meshcat_viewer import LiveViewer
+
+        live = LiveViewer(robot)
+        print(f"meshcat viewer: {live.url}")
+    run = simulate_robot(scenario, robot, progress=_chain(progress, live, scenario))
+    metrics = robot_metrics(run)
+    write_trajectory(out / "trajectory.csv", run)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    if plot:
+        from dualnav.viz.robot_plot import plot_robot_run
+
+        plot_robot_run(run, out / "plot.png")
+    if html:
+        from dualnav.viz.meshcat_viewer import record_animation
+
+        record_animation(run, out / "animation.html")
+    if live is not None:
+        live.play(run)
+    return metrics, out
+
+
+def _with_base(scenario: RobotScenario, base: Path) -> RobotScenario:
+    from dataclasses import replace
+
+    return replace(scenario, base_dir=base)
+
+
+def _chain(progress: ProgressCallback | None, live: Any, scenario: RobotScenario) -> ProgressCallback | None:
+    return progress
