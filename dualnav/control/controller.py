@@ -395,7 +395,12 @@ class Controller:
                 reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
                 if self.hand_law == "dynamic":
                     self.speeds[i] = 0.0
-            self.twist_tasks[i].set_unicycle_command(float(commands[i, 0]), float(commands[i, 1]))
+            # Saturate to what the arm can do, keeping the signs the law's switches chose.
+            speed = float(np.clip(commands[i, 0], -self.scenario.hand_max_speed,
+                                  self.scenario.hand_max_speed))
+            turn = float(np.clip(commands[i, 1], -self.scenario.hand_max_turn_rate,
+                                 self.scenario.hand_max_turn_rate))
+            self.twist_tasks[i].set_unicycle_command(speed, turn)
         positions = self.measure_fingers(config)
         n_f = len(self.fingers)
         dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
@@ -416,6 +421,9 @@ class Controller:
                     reasons.append(f"finger {self.fingers[i].label}: {exc}; holding it")
                     u = np.zeros(ldim)
                 finger_controls[i, :ldim] = u
+                norm = float(np.linalg.norm(u))
+                if norm > self.scenario.finger_max_speed:
+                    u = u * (self.scenario.finger_max_speed / norm)
                 task = self.finger_tasks[i]
                 if isinstance(task, FingertipTask3D):
                     task.set_feedforward(u)

@@ -12,12 +12,15 @@
     [arms]                       # optional: without it the hands hold their pose
     law = "nonholonomic"         # EQUATIONS.md §A, or "dynamic" (§C)
     params = { k = 80.0, Kc = 0.1 }          # the planar law's [params] keys
+    max_speed = 0.5              # [m/s] saturation of each hand's u (the sign is kept)
+    max_turn_rate = 2.0          # [rad/s] saturation of each hand's omega
     left = { goal = [0.1, 0.0, -3.141592653589793] }   # work-plane [x, y, theta]
     right = { follow = { agent = "left", matrix = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]], offset = [0, 0, -3.141592653589793] } }
     # dynamic: left = { goal = [x, y, theta], radius = 0.05 }
 
     [fingers]                    # optional: fingers not named hold their position
     params = { k = 2.0, K = 1.0 }            # k K angle spacing
+    max_speed = 0.2              # [m/s] saturation of each fingertip velocity
     left.index = { goal = [0.06, 0.01] }     # hand frame, finger plane [m] (3-D hands: [x, y, z])
     left.thumb = { goal = [0.06, -0.05], sector = { center_deg = -40.0, half_angle_deg = 15.0, d_min = 0.056, d_max = 0.076 } }
 
@@ -107,6 +110,9 @@ class RobotScenario:
     hands: dict[str, HandGoal]
     finger_params: dict[str, Any]
     fingers: dict[str, dict[str, FingerGoal]]
+    hand_max_speed: float = 0.5
+    hand_max_turn_rate: float = 2.0
+    finger_max_speed: float = 0.2
     obstacles: tuple[CircleObstacle, ...] = ()
     work_plane: dict[str, list[float]] | None = None
     initial_joints: dict[str, float] = field(default_factory=dict)
@@ -136,8 +142,13 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
         raise ScenarioError(f"dt = {dt!r}: duration / dt = {duration / dt:.3g} ticks; at most 1e7")
     solver = root.string("solver", DEFAULT_SOLVER)
     _check_solver(solver)
-    hand_law, hand_params, hands = _parse_arms(root.table("arms", {}))
-    finger_params, fingers = _parse_fingers(root.table("fingers", {}))
+    arms = root.table("arms", {})
+    max_speed = arms.number("max_speed", 0.5, exclusive_minimum=0.0, unit="m/s")
+    max_turn = arms.number("max_turn_rate", 2.0, exclusive_minimum=0.0, unit="rad/s")
+    hand_law, hand_params, hands = _parse_arms(arms)
+    fingers_table = root.table("fingers", {})
+    finger_speed = fingers_table.number("max_speed", 0.2, exclusive_minimum=0.0, unit="m/s")
+    finger_params, fingers = _parse_fingers(fingers_table)
     obstacles = tuple(_parse_obstacle(t) for t in root.array_of_tables("obstacles"))
     if obstacles and hand_law == "dynamic":
         raise ScenarioError("obstacles: circular obstacles are supported by the 'nonholonomic' "
@@ -170,7 +181,8 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
                  "work_plane", "initial", "qp"))
     return RobotScenario(
         name=name, robot=robot, duration=duration, dt=dt, solver=solver, hand_law=hand_law,
-        hand_params=hand_params, hands=hands, finger_params=finger_params, fingers=fingers,
+        hand_params=hand_params, hands=hands, hand_max_speed=max_speed,
+        hand_max_turn_rate=max_turn, finger_max_speed=finger_speed, finger_params=finger_params, fingers=fingers,
         obstacles=obstacles, work_plane=work_plane, initial_joints=initial, qp=qp,
         source=text, base_dir=base,
     )
@@ -192,7 +204,7 @@ def _parse_arms(table: Table) -> tuple[str | None, dict[str, Any], dict[str, Han
     params, _ = _parse_params(law, table.table("params", {}))
     hands: dict[str, HandGoal] = {}
     for key in table.data:
-        if key in ("law", "params"):
+        if key in ("law", "params", "max_speed", "max_turn_rate"):
             continue
         hand = table.table(key)
         if law == "nonholonomic":
@@ -228,7 +240,7 @@ def _parse_fingers(table: Table) -> tuple[dict[str, Any], dict[str, dict[str, Fi
     params, _ = _parse_params("fingers", table.table("params", {}))
     fingers: dict[str, dict[str, FingerGoal]] = {}
     for hand_name in table.data:
-        if hand_name == "params":
+        if hand_name in ("params", "max_speed"):
             continue
         hand = table.table(hand_name)
         fingers[hand_name] = {}
