@@ -326,6 +326,15 @@ class Controller:
         self.limits: list[Any] = [JointLimits(model)]
         if self.finger_constraint is not None:
             self.limits.append(self.finger_constraint)
+        if sc.obstacles and self.hand_law == "nonholonomic":
+            from dualnav.kinematics.limits.plane_obstacle import PlaneObstacleLimit
+
+            # The law keeps the agents out of the obstacles; this makes it hold for the
+            # robot too, whatever the tracking error (EQUATIONS.md §D.3 style barrier rows).
+            self.limits.append(PlaneObstacleLimit(
+                [h.frame for h in self.hands], self.plane.origin, self.plane.x_axis,
+                self.plane.y_axis, np.array([o.center for o in sc.obstacles]),
+                np.array([o.radius for o in sc.obstacles]), alpha=sc.qp["barrier_alpha"]))
         if sc.qp["hand_separation"] > 0 and len(self.hands) >= 2:
             self.limits.append(HandSeparation(self.hands[0].frame, self.hands[1].frame,
                                               sc.qp["hand_separation"],
@@ -395,12 +404,12 @@ class Controller:
                 reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
                 if self.hand_law == "dynamic":
                     self.speeds[i] = 0.0
-            # Saturate to what the arm can do, keeping the signs the law's switches chose.
-            speed = float(np.clip(commands[i, 0], -self.scenario.hand_max_speed,
-                                  self.scenario.hand_max_speed))
-            turn = float(np.clip(commands[i, 1], -self.scenario.hand_max_turn_rate,
-                                 self.scenario.hand_max_turn_rate))
-            self.twist_tasks[i].set_unicycle_command(speed, turn)
+            # Saturate to what the arm can do by one common factor: a uniform time scaling
+            # keeps the unicycle's path (the ratio u/omega) and the signs the law chose.
+            speed, turn = float(commands[i, 0]), float(commands[i, 1])
+            scale = min(1.0, self.scenario.hand_max_speed / max(abs(speed), 1e-300),
+                        self.scenario.hand_max_turn_rate / max(abs(turn), 1e-300))
+            self.twist_tasks[i].set_unicycle_command(scale * speed, scale * turn)
         positions = self.measure_fingers(config)
         n_f = len(self.fingers)
         dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2

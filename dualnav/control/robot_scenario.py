@@ -37,7 +37,7 @@
     joints = { left_elbow = -1.4 }
 
     [qp]                         # optional QP settings (defaults in RobotScenario.qp)
-    posture_weight = 1e-3
+    posture_weight = 1e-6
     damping = 1e-6
     barrier_alpha = 0.5
     hand_separation = 0.0        # d_sep [m]; 0: off
@@ -68,7 +68,7 @@ from dualnav.navigation.obstacles import CircleObstacle
 
 HAND_LAWS = ("nonholonomic", "dynamic")
 QP_DEFAULTS: dict[str, float] = {
-    "posture_weight": 1e-3,
+    "posture_weight": 1e-6,
     "damping": 1e-6,
     "barrier_alpha": 0.5,
     "hand_separation": 0.0,

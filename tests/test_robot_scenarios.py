@@ -1,0 +1,92 @@
+"""Every built-in robot scenario completes safely; the converging ones converge (issue 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dualnav.control.builtin import builtin_names, builtin_text
+from dualnav.control.robot_run import robot_metrics, simulate_robot
+from dualnav.control.robot_scenario import load_robot_scenario
+
+REQUIRED = ["enclose", "enclose-obstacle", "fingers-dmin", "fingers-dmax", "fingers-angle",
+            "grasp", "dynamic-hands", "alex-enclose"]
+CONVERGING_HANDS = ["enclose", "enclose-obstacle", "grasp", "alex-enclose"]
+
+
+@pytest.fixture(scope="module")
+def runs():
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            scenario = load_robot_scenario(name, builtin_text("robot", name))
+            run = simulate_robot(scenario)
+            cache[name] = (run, robot_metrics(run))
+        return cache[name]
+
+    return get
+
+
+def test_every_required_robot_scenario_is_built_in():
+    assert set(REQUIRED) <= set(builtin_names("robot"))
+
+
+@pytest.mark.parametrize("name", REQUIRED)
+def test_joint_limits_hold_at_every_tick(runs, name):
+    run, metrics = runs(name)
+    model = run.controller.robot.model
+    qs = np.array([t.q for t in run.ticks] + [run.ticks[-1].q_next])
+    assert np.all(qs >= model.lowerPositionLimit - 1e-9)
+    assert np.all(qs <= model.upperPositionLimit + 1e-9)
+    assert metrics["min_joint_limit_margin"] >= -1e-9
+
+
+@pytest.mark.parametrize("name", REQUIRED)
+def test_every_finger_margin_stays_non_negative_at_every_tick(runs, name):
+    run, metrics = runs(name)
+    margins = np.array([t.finger_margins for t in run.ticks])
+    assert np.all(np.isfinite(margins))
+    assert margins.min() >= 0.0
+    assert not metrics["constraint_violation"]
+
+
+@pytest.mark.parametrize("name", REQUIRED)
+def test_no_qp_failure_and_no_nan(runs, name):
+    run, metrics = runs(name)
+    assert metrics["status"] == "completed"
+    assert metrics["qp_failures"] == 0
+    for tick in run.ticks:
+        assert np.all(np.isfinite(tick.velocity)) and np.all(np.isfinite(tick.q_next))
+
+
+@pytest.mark.parametrize("name", CONVERGING_HANDS)
+def test_hands_converge_within_2cm_and_0_1rad(runs, name):
+    _, metrics = runs(name)
+    for hand in ("left", "right"):
+        agent = metrics["agents"][hand]
+        assert agent["final_position_error"] < 0.02, (hand, agent)
+        assert agent["final_heading_error"] < 0.1, (hand, agent)
+
+
+def test_obstacle_is_avoided(runs):
+    _, metrics = runs("enclose-obstacle")
+    assert not metrics["collision"]
+    assert metrics["agents"]["right"]["min_obstacle_clearance"] > 0
+
+
+@pytest.mark.parametrize("name", ["fingers-dmin", "grasp"])
+def test_fingers_reach_goals_inside_their_sectors(runs, name):
+    _, metrics = runs(name)
+    for label, agent in metrics["agents"].items():
+        if "." in label:
+            assert agent["final_position_error"] < 2e-3, (label, agent)
+
+
+@pytest.mark.parametrize("name, key", [("fingers-dmax", "d_max"), ("fingers-angle", "angle")])
+def test_unreachable_finger_goals_stop_strictly_inside(runs, name, key):
+    _, metrics = runs(name)
+    for label, agent in metrics["agents"].items():
+        if label.startswith("left."):
+            assert agent["min_margin"][key] > 0
+            assert agent["final_position_error"] > 5e-3  # outside: not reached
