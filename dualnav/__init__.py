@@ -13,8 +13,28 @@ from dualnav.errors import (
 
 __version__ = "0.1.0"
 
+# What a user types in the first five minutes, imported on first use so that
+# `import dualnav` stays light (no Pinocchio, no matplotlib, no meshcat until needed).
+_LAZY = {
+    "Controller": "dualnav.control.controller",
+    "load_robot": "dualnav.robot_models",
+    "load_robot_scenario": "dualnav.control.robot_scenario",
+    "load_planar_scenario": "dualnav.control.planar_scenario",
+    "simulate_planar": "dualnav.control.planar_simulator",
+    "simulate_robot": "dualnav.control.robot_run",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'dualnav' has no attribute {name!r}")
+
 __all__ = [
     "ConstraintViolation",
+    "Controller",
     "DualnavError",
     "FrameNotFound",
     "InfeasibleStart",
@@ -23,4 +43,9 @@ __all__ = [
     "RobotDescriptionError",
     "ScenarioError",
     "__version__",
+    "load_planar_scenario",
+    "load_robot",
+    "load_robot_scenario",
+    "simulate_planar",
+    "simulate_robot",
 ]

@@ -122,8 +122,13 @@ class RobotScenario:
 
 
 def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotScenario:
-    """Read and validate a robot scenario from a file, or from ``text`` if given."""
+    """Read and validate a robot scenario: a file, a built-in name, or ``text`` if given."""
     base = Path(".")
+    if text is None and not Path(source).exists():
+        from dualnav.control.builtin import builtin_names, builtin_text
+
+        if str(source) in builtin_names("robot"):
+            text = builtin_text("robot", str(source))
     if text is None:
         path = Path(source)
         try:
