@@ -100,7 +100,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scenario_out = Path(args.out) if args.out else None
     progress = _Progress(args.scenario, args.quiet)
     metrics, out_dir = run_planar(source, text, scenario_out, progress=progress,
-                                  plot=not args.no_plot)
+                                  plot=not args.no_plot, timing=not args.no_timing)
     if not args.quiet:
         print(format_metrics_table(metrics))
         print(f"outputs: {out_dir}")
@@ -125,6 +125,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     metrics, out_dir = run_robot_scenario(
         source, text, Path(args.out) if args.out else None, html=args.html,
         viewer=args.viewer, progress=progress, plot=not args.no_plot,
+        timing=not args.no_timing,
     )
     if not args.quiet:
         print(format_metrics_table(metrics))
@@ -141,10 +142,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if "grasp" in builtin_names("robot"):
         run_args = argparse.Namespace(scenario="grasp", out=str(out / "grasp"), html=True,
                                       viewer=False, list=False, print=False, quiet=False,
-                                      no_plot=False)
+                                      no_plot=False, no_timing=False)
         return _cmd_run(run_args)
     sim_args = argparse.Namespace(scenario="s0-fig1", out=str(out / "s0-fig1"), list=False,
-                                  print=False, quiet=False, no_plot=False)
+                                  print=False, quiet=False, no_plot=False, no_timing=False)
     return _cmd_simulate(sim_args)
 
 
@@ -163,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--print", action="store_true", help="print the scenario's TOML")
     sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
     sim.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    sim.add_argument("--no-timing", action="store_true",
+                     help="write wall-clock fields as null: byte-identical reruns")
     sim.set_defaults(func=_cmd_simulate)
 
     run = sub.add_parser("run", help="run a robot scenario through the QP")
@@ -174,6 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--print", action="store_true", help="print the scenario's TOML")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    run.add_argument("--no-timing", action="store_true",
+                     help="write wall-clock fields as null: byte-identical reruns")
     run.set_defaults(func=_cmd_run)
 
     demo = sub.add_parser("demo", help="run the main demonstration and print its metrics")

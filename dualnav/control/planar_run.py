@@ -16,11 +16,15 @@ def run_planar(
     out_dir: Path | None = None,
     progress: ProgressCallback | None = None,
     plot: bool = True,
+    timing: bool = True,
 ) -> tuple[dict[str, Any], Path]:
     """Load, simulate and write ``trajectory.csv``, ``metrics.json`` and ``plot.png``.
 
     The outputs are written also when the run stopped early (collision, Ctrl-C); then
     ``metrics["status"]`` says why and ``metrics["complete"]`` is false.
+
+    ``timing=False`` writes ``wall_time_s`` as null, so that two runs of the same file
+    give byte-identical outputs.
 
     Returns:
         The metrics and the output directory.
@@ -30,6 +34,8 @@ def run_planar(
     out.mkdir(parents=True, exist_ok=True)
     result = simulate_planar(scenario, progress=progress)
     metrics = planar_metrics(scenario, result)
+    if not timing:  # the only field that differs between two runs of the same file
+        metrics["wall_time_s"] = None
     write_trajectory(out / "trajectory.csv", scenario, result)
     write_metrics(out / "metrics.json", metrics)
     if plot:

@@ -220,8 +220,13 @@ def run_robot_scenario(
     viewer: bool = False,
     progress: ProgressCallback | None = None,
     plot: bool = True,
+    timing: bool = True,
 ) -> tuple[dict[str, Any], Path]:
-    """Load, run and write a robot scenario's outputs; returns the metrics and the folder."""
+    """Load, run and write a robot scenario's outputs; returns the metrics and the folder.
+
+    ``timing=False`` writes the wall-clock fields (``wall_time_s``, ``tick_time_us``) as
+    null, so that two runs of the same file give byte-identical outputs.
+    """
     scenario = load_robot_scenario(source, text)
     if source and not source.startswith("built-in"):
         scenario = _with_base(scenario, Path(source).parent)
@@ -236,6 +241,9 @@ def run_robot_scenario(
         print(f"meshcat viewer: {live.url}")
     run = simulate_robot(scenario, robot, progress=_chain(progress, live, scenario))
     metrics = robot_metrics(run)
+    if not timing:
+        metrics["wall_time_s"] = None
+        metrics["tick_time_us"] = {"median": None, "p99": None}
     write_trajectory(out / "trajectory.csv", run)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     if plot:
