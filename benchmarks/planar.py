@@ -28,10 +28,14 @@ def main() -> None:
     parser.add_argument("names", nargs="*", help="scenarios (default: all built-in)")
     args = parser.parse_args()
     names = args.names or builtin_names("planar")
-    print(f"# {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}, GC enabled, "
-          f"median of {args.repeat} runs")
-    print(f"{'scenario':<20}{'sim [s]':>9}{'wall [s]':>10}{'wall/sim s':>12}{'steps':>10}"
-          f"{'vs 10 s budget':>16}")
+    print(
+        f"# {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}, GC enabled, "
+        f"median of {args.repeat} runs"
+    )
+    print(
+        f"{'scenario':<20}{'sim [s]':>9}{'wall [s]':>10}{'wall/sim s':>12}{'steps':>10}"
+        f"{'vs 10 s budget':>16}"
+    )
     results = {}
     for name in names:
         scenario = load_planar_scenario(name, builtin_text("planar", name))
@@ -43,10 +47,16 @@ def main() -> None:
             walls.append(time.perf_counter() - start)
             steps = result.steps
         wall = statistics.median(walls)
-        results[name] = {"wall_s": wall, "per_sim_second_s": wall / scenario.duration,
-                         "steps": steps, "duration_s": scenario.duration}
-        print(f"{name:<20}{scenario.duration:>9.1f}{wall:>10.2f}{wall / scenario.duration:>12.4f}"
-              f"{steps:>10d}{wall / BUDGET_S:>15.2f}x")
+        results[name] = {
+            "wall_s": wall,
+            "per_sim_second_s": wall / scenario.duration,
+            "steps": steps,
+            "duration_s": scenario.duration,
+        }
+        print(
+            f"{name:<20}{scenario.duration:>9.1f}{wall:>10.2f}{wall / scenario.duration:>12.4f}"
+            f"{steps:>10d}{wall / BUDGET_S:>15.2f}x"
+        )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(results, f, indent=2)

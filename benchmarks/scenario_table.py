@@ -23,9 +23,11 @@ def main() -> None:
     parser.add_argument("names", nargs="*")
     args = parser.parse_args()
     names = args.names or builtin_names("robot")
-    print("| scenario | robot, law | ticks | QP not optimal | min joint margin [rad] "
-          "| min finger margin d_max / d_min [m] / angle [rad] | hands: final error [m] / "
-          "heading [rad] | fingertips: max final error [m] | median tick [µs] |")
+    print(
+        "| scenario | robot, law | ticks | QP not optimal | min joint margin [rad] "
+        "| min finger margin d_max / d_min [m] / angle [rad] | hands: final error [m] / "
+        "heading [rad] | fingertips: max final error [m] | median tick [µs] |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     everything = {}
     for name in names:
@@ -35,14 +37,18 @@ def main() -> None:
         hands = [a for k, a in metrics["agents"].items() if "." not in k]
         fingers = [a for k, a in metrics["agents"].items() if "." in k]
         fm = metrics["min_finger_margin"]
-        hand_text = ", ".join(f"{_fmt(a['final_position_error'], 2)} / "
-                              f"{_fmt(a['final_heading_error'], 2)}" for a in hands)
+        hand_text = ", ".join(
+            f"{_fmt(a['final_position_error'], 2)} / {_fmt(a['final_heading_error'], 2)}"
+            for a in hands
+        )
         finger_err = max((a["final_position_error"] for a in fingers), default=None)
-        print(f"| `{name}` | {metrics['robot']}, {metrics['law']} | {metrics['ticks']} | "
-              f"{metrics['qp_failures']} | {_fmt(metrics['min_joint_limit_margin'], 3)} | "
-              f"{_fmt(fm['d_max'], 2)} / {_fmt(fm['d_min'], 2)} / {_fmt(fm['angle'], 2)} | "
-              f"{hand_text} | {_fmt(finger_err, 2)} | {metrics['tick_time_us']['median']:.0f} |",
-              flush=True)
+        print(
+            f"| `{name}` | {metrics['robot']}, {metrics['law']} | {metrics['ticks']} | "
+            f"{metrics['qp_failures']} | {_fmt(metrics['min_joint_limit_margin'], 3)} | "
+            f"{_fmt(fm['d_max'], 2)} / {_fmt(fm['d_min'], 2)} / {_fmt(fm['angle'], 2)} | "
+            f"{hand_text} | {_fmt(finger_err, 2)} | {metrics['tick_time_us']['median']:.0f} |",
+            flush=True,
+        )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(everything, f, indent=2)

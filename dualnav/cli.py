@@ -62,8 +62,11 @@ def _format_value(value: Any) -> str:
 def format_metrics_table(metrics: dict[str, Any]) -> str:
     """A plain-text table of the per-agent metrics, with the run summary above it."""
     head = [f"{metrics['scenario']} ({metrics.get('law', '')}): status {metrics.get('status')}"]
-    summary = {k: metrics[k] for k in ("duration", "wall_time_s", "collision",
-                                       "constraint_violation") if k in metrics}
+    summary = {
+        k: metrics[k]
+        for k in ("duration", "wall_time_s", "collision", "constraint_violation")
+        if k in metrics
+    }
     for key in ("ticks", "qp_failures", "min_joint_limit_margin", "min_hand_separation"):
         if key in metrics:
             summary[key] = metrics[key]
@@ -72,14 +75,19 @@ def format_metrics_table(metrics: dict[str, Any]) -> str:
     if not agents:
         return "\n".join(head)
     columns = ["agent"] + list(next(iter(agents.values())).keys())
-    labels = {"final_position_error": "pos err [m]", "final_heading_error": "head err [rad]",
-              "min_distance_to_agents": "min dist [m]", "min_obstacle_clearance": "min clear [m]",
-              "min_margin": "margin dmax/dmin/ang", "path_length": "path [m]"}
+    labels = {
+        "final_position_error": "pos err [m]",
+        "final_heading_error": "head err [rad]",
+        "min_distance_to_agents": "min dist [m]",
+        "min_obstacle_clearance": "min clear [m]",
+        "min_margin": "margin dmax/dmin/ang",
+        "path_length": "path [m]",
+    }
     rows = [[labels.get(c, c) for c in columns]]
     for name, values in agents.items():
         rows.append([name] + [_format_value(values[c]) for c in columns[1:]])
     widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]
-    lines = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths)) for r in rows]
+    lines = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths, strict=False)) for r in rows]
     return "\n".join(head + [lines[0], "-" * len(lines[0])] + lines[1:])
 
 
@@ -99,8 +107,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     scenario_out = Path(args.out) if args.out else None
     progress = _Progress(args.scenario, args.quiet)
-    metrics, out_dir = run_planar(source, text, scenario_out, progress=progress,
-                                  plot=not args.no_plot, timing=not args.no_timing)
+    metrics, out_dir = run_planar(
+        source,
+        text,
+        scenario_out,
+        progress=progress,
+        plot=not args.no_plot,
+        timing=not args.no_timing,
+    )
     if not args.quiet:
         print(format_metrics_table(metrics))
         print(f"outputs: {out_dir}")
@@ -123,8 +137,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     progress = _Progress(args.scenario, args.quiet)
     metrics, out_dir = run_robot_scenario(
-        source, text, Path(args.out) if args.out else None, html=args.html,
-        viewer=args.viewer, progress=progress, plot=not args.no_plot,
+        source,
+        text,
+        Path(args.out) if args.out else None,
+        html=args.html,
+        viewer=args.viewer,
+        progress=progress,
+        plot=not args.no_plot,
         timing=not args.no_timing,
     )
     if not args.quiet:
@@ -140,12 +159,27 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     if "grasp" in builtin_names("robot"):
-        run_args = argparse.Namespace(scenario="grasp", out=str(out / "grasp"), html=True,
-                                      viewer=False, list=False, print=False, quiet=False,
-                                      no_plot=False, no_timing=False)
+        run_args = argparse.Namespace(
+            scenario="grasp",
+            out=str(out / "grasp"),
+            html=True,
+            viewer=False,
+            list=False,
+            print=False,
+            quiet=False,
+            no_plot=False,
+            no_timing=False,
+        )
         return _cmd_run(run_args)
-    sim_args = argparse.Namespace(scenario="s0-fig1", out=str(out / "s0-fig1"), list=False,
-                                  print=False, quiet=False, no_plot=False, no_timing=False)
+    sim_args = argparse.Namespace(
+        scenario="s0-fig1",
+        out=str(out / "s0-fig1"),
+        list=False,
+        print=False,
+        quiet=False,
+        no_plot=False,
+        no_timing=False,
+    )
     return _cmd_simulate(sim_args)
 
 
@@ -164,8 +198,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--print", action="store_true", help="print the scenario's TOML")
     sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
     sim.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
-    sim.add_argument("--no-timing", action="store_true",
-                     help="write wall-clock fields as null: byte-identical reruns")
+    sim.add_argument(
+        "--no-timing",
+        action="store_true",
+        help="write wall-clock fields as null: byte-identical reruns",
+    )
     sim.set_defaults(func=_cmd_simulate)
 
     run = sub.add_parser("run", help="run a robot scenario through the QP")
@@ -177,8 +214,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--print", action="store_true", help="print the scenario's TOML")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
-    run.add_argument("--no-timing", action="store_true",
-                     help="write wall-clock fields as null: byte-identical reruns")
+    run.add_argument(
+        "--no-timing",
+        action="store_true",
+        help="write wall-clock fields as null: byte-identical reruns",
+    )
     run.set_defaults(func=_cmd_run)
 
     demo = sub.add_parser("demo", help="run the main demonstration and print its metrics")

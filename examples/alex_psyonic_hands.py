@@ -1,7 +1,7 @@
 """The enclose scenario on example-robot-data's alex_psyonic_hands (3-D fingers, §D.4).
 
-    python examples/alex_psyonic_hands.py --html out/alex.html   # records a meshcat page
-    python examples/alex_psyonic_hands.py --steps 100 --headless
+python examples/alex_psyonic_hands.py --html out/alex.html   # records a meshcat page
+python examples/alex_psyonic_hands.py --steps 100 --headless
 """
 
 from __future__ import annotations
@@ -29,15 +29,18 @@ def main() -> None:
         ticks.append(tick)
         q = tick.q_next
     errors = np.linalg.norm(tick.hand_states[:, :2] - tick.hand_goals[:, :2], axis=1)
-    print(f"{robot.name}: {robot.model.nv} DoF, {len(controller.fingers)} fingertips; after "
-          f"{args.steps} ticks hand errors {np.round(errors, 4).tolist()} m, "
-          f"smallest finger margin {min(t.finger_margins.min() for t in ticks):.4f}")
+    print(
+        f"{robot.name}: {robot.model.nv} DoF, {len(controller.fingers)} fingertips; after "
+        f"{args.steps} ticks hand errors {np.round(errors, 4).tolist()} m, "
+        f"smallest finger margin {min(t.finger_margins.min() for t in ticks):.4f}"
+    )
     if args.html:
         from dualnav.control.robot_run import RobotRun
         from dualnav.viz.meshcat_viewer import record_animation
 
-        run = RobotRun(scenario, controller, scenario.dt * np.arange(len(ticks)), ticks,
-                       "completed", "", 0.0)
+        run = RobotRun(
+            scenario, controller, scenario.dt * np.arange(len(ticks)), ticks, "completed", "", 0.0
+        )
         record_animation(run, args.html)
         print(f"animation: {args.html}")
 

@@ -1,8 +1,8 @@
 """Enclose an object with both hands of the bundled robot, driven from the Python API.
 
-    python examples/enclose_api.py            # runs 10 s of control, prints the errors
-    python examples/enclose_api.py --viewer   # the same in a live meshcat window
-    python examples/enclose_api.py --steps 200 --headless   # bounded (what the tests run)
+python examples/enclose_api.py            # runs 10 s of control, prints the errors
+python examples/enclose_api.py --viewer   # the same in a live meshcat window
+python examples/enclose_api.py --steps 200 --headless   # bounded (what the tests run)
 """
 
 from __future__ import annotations
@@ -33,12 +33,14 @@ def main() -> None:
     q = controller.q0
     for n in range(args.steps):
         tick = controller.step(q)  # measured q in, joint velocity out
-        q = tick.q_next            # a real robot would be sent tick.velocity
+        q = tick.q_next  # a real robot would be sent tick.velocity
         if viewer is not None and n % 15 == 0:
             viewer.display(q)
     errors = np.linalg.norm(tick.hand_states[:, :2] - tick.hand_goals[:, :2], axis=1)
-    print(f"after {args.steps} ticks: hand position errors {np.round(errors, 4).tolist()} m, "
-          f"QP status {tick.status}, smallest finger margin {tick.finger_margins.min():.4f}")
+    print(
+        f"after {args.steps} ticks: hand position errors {np.round(errors, 4).tolist()} m, "
+        f"QP status {tick.status}, smallest finger margin {tick.finger_margins.min():.4f}"
+    )
 
 
 if __name__ == "__main__":

@@ -37,10 +37,13 @@ def main() -> None:
         tick = controller.step(q)
         q = tick.q_next
         worst = min(worst, float(tick.finger_margins.min()))
-    for finger, position, margins in zip(controller.fingers, tick.finger_positions,
-                                         tick.finger_margins):
-        print(f"{finger.label:13s} at {position.round(4).tolist()} m, margins "
-              f"d_max {margins[0]:.4f} m, d_min {margins[1]:.4f} m, angle {margins[2]:.3f} rad")
+    for finger, position, margins in zip(
+        controller.fingers, tick.finger_positions, tick.finger_margins, strict=False
+    ):
+        print(
+            f"{finger.label:13s} at {position.round(4).tolist()} m, margins "
+            f"d_max {margins[0]:.4f} m, d_min {margins[1]:.4f} m, angle {margins[2]:.3f} rad"
+        )
     print(f"smallest margin over the run: {worst:.5f} (never negative)")
 
 

@@ -41,8 +41,13 @@ def assert_gradient_matches(
 
 
 def assert_jacobian_matches_pin(
-    model, q: np.ndarray, quantity: Callable[[np.ndarray], np.ndarray], jacobian: np.ndarray,
-    step: float = 1e-6, tol: float = 1e-5, context: str = "",
+    model,
+    q: np.ndarray,
+    quantity: Callable[[np.ndarray], np.ndarray],
+    jacobian: np.ndarray,
+    step: float = 1e-6,
+    tol: float = 1e-5,
+    context: str = "",
 ) -> None:
     """Check ``jacobian`` (m, nv) against finite differences of ``quantity`` through pin.integrate."""
     import pinocchio as pin

@@ -33,7 +33,9 @@ def test_print_writes_the_toml_that_runs(capsys, tmp_path):
     assert code == 0 and out == FINGERS
     path = tmp_path / "copy.toml"
     path.write_text(out.replace("duration = 50.0", "duration = 1.0"))
-    code, out, _ = run_cli(["simulate", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
+    code, out, _ = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys
+    )
     assert code == 0
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["duration"] == 1.0 and metrics["status"] == "completed"
@@ -41,8 +43,12 @@ def test_print_writes_the_toml_that_runs(capsys, tmp_path):
 
 
 def test_the_command_line_entry_point_runs_as_a_module(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "dualnav.cli", "simulate", "--list"],
-                            capture_output=True, text=True, check=False)
+    result = subprocess.run(
+        [sys.executable, "-m", "dualnav.cli", "simulate", "--list"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert result.returncode == 0 and "s0-fig1" in result.stdout
 
 
@@ -56,71 +62,144 @@ BAD_FILES = [
     ("toml-syntax", FIG1 + "\n[[agents]\n", ["TOML syntax error"]),
     ("unknown-top-key", FIG1 + "\nspeed = 3\n", ["speed", "unknown key"]),
     ("unknown-param", _replace(FIG1, "k = 80.0", "kk = 80.0"), ["params.kk", "unknown parameter"]),
-    ("unknown-agent-key", _replace(FIG1, 'name = "leader"', 'name = "leader"\nsize = 1'),
-     ["agents[0].size", "unknown key"]),
+    (
+        "unknown-agent-key",
+        _replace(FIG1, 'name = "leader"', 'name = "leader"\nsize = 1'),
+        ["agents[0].size", "unknown key"],
+    ),
     ("unknown-law", _replace(FIG1, '"nonholonomic"', '"holonomic"'), ["law", "'holonomic'"]),
     ("missing-law", _replace(FIG1, 'law = "nonholonomic"', ""), ["law is missing"]),
     ("missing-duration", _replace(FIG1, "duration = 60.0", ""), ["duration is missing"]),
     ("dt-zero", _replace(FIG1, "dt = 0.01", "dt = 0.0"), ["dt = 0.0", "> 0"]),
     ("dt-negative", _replace(FIG1, "dt = 0.01", "dt = -0.01"), ["dt = -0.01"]),
-    ("duration-negative", _replace(FIG1, "duration = 60.0", "duration = -1.0"), ["duration = -1.0"]),
+    (
+        "duration-negative",
+        _replace(FIG1, "duration = 60.0", "duration = -1.0"),
+        ["duration = -1.0"],
+    ),
     ("dt-above-duration", _replace(FIG1, "dt = 0.01", "dt = 100.0"), ["dt = 100.0", "duration"]),
-    ("duration-string", _replace(FIG1, "duration = 60.0", 'duration = "60"'),
-     ["duration = '60'", "expected a number"]),
+    (
+        "duration-string",
+        _replace(FIG1, "duration = 60.0", 'duration = "60"'),
+        ["duration = '60'", "expected a number"],
+    ),
     ("k-not-above-one", _replace(FIG1, "k = 80.0", "k = 1.0"), ["params.k = 1.0", "> 1"]),
     ("k-nan", _replace(FIG1, "k = 80.0", "k = nan"), ["params.k", "finite"]),
     ("gain-zero", _replace(FIG1, "Kz = 50.0", "Kz = 0.0"), ["params.Kz = 0.0", "> 0"]),
     ("gain-inf", _replace(FIG1, "Ku = 10.0", "Ku = inf"), ["params.Ku", "finite"]),
     ("kc-negative", _replace(FIG1, "Kc = 0.1", "Kc = -0.1"), ["params.Kc = -0.1", ">= 0"]),
-    ("start-short", _replace(FIG1, "start = [0.8, 0.8, -1.5707963267948966]", "start = [0.8, 0.8]"),
-     ["agents[0].start", "expected 3 numbers"]),
-    ("start-nan", _replace(FIG1, "start = [0.8, 0.8,", "start = [nan, 0.8,"),
-     ["agents[0].start[0]", "finite"]),
-    ("start-not-list", _replace(FIG1, "start = [0.8, 0.8, -1.5707963267948966]", "start = 0.8"),
-     ["agents[0].start = 0.8", "list"]),
-    ("goal-and-follow", _replace(FIG1, "follow = {", "goal = [0, 0, 0]\nfollow = {"),
-     ["agents[1]", "exactly one of 'goal' or 'follow'"]),
-    ("follow-missing-agent", _replace(FIG1, 'agent = "leader"', 'agent = "boss"'),
-     ["agents[1].follow.agent = 'boss'", "no such agent"]),
-    ("follow-itself", _replace(FIG1, 'agent = "leader"', 'agent = "follower"'),
-     ["follow itself"]),
-    ("duplicate-names", _replace(FIG1, 'name = "follower"', 'name = "leader"'),
-     ["duplicate agent name"]),
-    ("same-point", _replace(FIG1, "start = [-0.8, 0.8,", "start = [0.8, 0.8,"),
-     ["agents[0].start", "outside the allowed set"]),
-    ("obstacle-radius-zero", FIG1 + "\n[[obstacles]]\ncenter = [0.5, 0.5]\nradius = 0.0\n",
-     ["obstacles[0].radius = 0.0", "> 0"]),
-    ("goal-inside-obstacle", FIG1 + "\n[[obstacles]]\ncenter = [0.1, 0.0]\nradius = 0.05\n",
-     ["agents[0].goal", "inside obstacles[0]"]),
-    ("start-in-obstacle", FIG1 + "\n[[obstacles]]\ncenter = [0.8, 0.8]\nradius = 0.05\n",
-     ["agents[0].start", "(leader)", "outside the allowed set"]),
-    ("finger-half-angle-180", _replace(FINGERS, "half_angle_deg = 60.0", "half_angle_deg = 180.0"),
-     ["half_angle_deg = 180.0", "< 180"]),
-    ("finger-half-angle-zero", _replace(FINGERS, "half_angle_deg = 60.0", "half_angle_deg = 0.0"),
-     ["half_angle_deg = 0.0", "> 0"]),
-    ("finger-dmin-above-dmax", _replace(FINGERS, "d_min = 0.01, d_max = 0.02", "d_min = 0.03, d_max = 0.02"),
-     ["d_min = 0.03", "d_min < d_max"]),
-    ("finger-start-outside-sector", _replace(FINGERS, "start = [", "start = [-0.5, 0.0]\nxstart = ["),
-     ["agents[0]"]),
-    ("finger-unknown-angle", _replace(FINGERS, 'angle = "abs"', 'angle = "both"'),
-     ["params.angle = 'both'", "'abs'"]),
-    ("finger-obstacles", FINGERS + "\n[[obstacles]]\ncenter = [0.5, 0.5]\nradius = 0.1\n",
-     ["obstacles", "nonholonomic"]),
-    ("dynamic-reading", _replace(DYNAMIC, 'reading = "R1"', 'reading = "R2"'),
-     ["params.reading = 'R2'"]),
-    ("dynamic-start-length", _replace(DYNAMIC, "start = [0, 0.05, 1.5707963267948966, 0.0]",
-                                      "start = [0, 0.05, 1.5707963267948966]"),
-     ["agents[0].start", "expected 4 numbers"]),
-    ("dynamic-radius-negative", _replace(DYNAMIC, "radius = 0.01", "radius = -0.01"),
-     ["agents[0].radius = -0.01"]),
-    ("dynamic-goal-outside-workspace", _replace(DYNAMIC, "goal = [0.5, 0.05, 0]", "goal = [1.5, 0.05, 0]"),
-     ["agents[2].goal", "workspace"]),
+    (
+        "start-short",
+        _replace(FIG1, "start = [0.8, 0.8, -1.5707963267948966]", "start = [0.8, 0.8]"),
+        ["agents[0].start", "expected 3 numbers"],
+    ),
+    (
+        "start-nan",
+        _replace(FIG1, "start = [0.8, 0.8,", "start = [nan, 0.8,"),
+        ["agents[0].start[0]", "finite"],
+    ),
+    (
+        "start-not-list",
+        _replace(FIG1, "start = [0.8, 0.8, -1.5707963267948966]", "start = 0.8"),
+        ["agents[0].start = 0.8", "list"],
+    ),
+    (
+        "goal-and-follow",
+        _replace(FIG1, "follow = {", "goal = [0, 0, 0]\nfollow = {"),
+        ["agents[1]", "exactly one of 'goal' or 'follow'"],
+    ),
+    (
+        "follow-missing-agent",
+        _replace(FIG1, 'agent = "leader"', 'agent = "boss"'),
+        ["agents[1].follow.agent = 'boss'", "no such agent"],
+    ),
+    ("follow-itself", _replace(FIG1, 'agent = "leader"', 'agent = "follower"'), ["follow itself"]),
+    (
+        "duplicate-names",
+        _replace(FIG1, 'name = "follower"', 'name = "leader"'),
+        ["duplicate agent name"],
+    ),
+    (
+        "same-point",
+        _replace(FIG1, "start = [-0.8, 0.8,", "start = [0.8, 0.8,"),
+        ["agents[0].start", "outside the allowed set"],
+    ),
+    (
+        "obstacle-radius-zero",
+        FIG1 + "\n[[obstacles]]\ncenter = [0.5, 0.5]\nradius = 0.0\n",
+        ["obstacles[0].radius = 0.0", "> 0"],
+    ),
+    (
+        "goal-inside-obstacle",
+        FIG1 + "\n[[obstacles]]\ncenter = [0.1, 0.0]\nradius = 0.05\n",
+        ["agents[0].goal", "inside obstacles[0]"],
+    ),
+    (
+        "start-in-obstacle",
+        FIG1 + "\n[[obstacles]]\ncenter = [0.8, 0.8]\nradius = 0.05\n",
+        ["agents[0].start", "(leader)", "outside the allowed set"],
+    ),
+    (
+        "finger-half-angle-180",
+        _replace(FINGERS, "half_angle_deg = 60.0", "half_angle_deg = 180.0"),
+        ["half_angle_deg = 180.0", "< 180"],
+    ),
+    (
+        "finger-half-angle-zero",
+        _replace(FINGERS, "half_angle_deg = 60.0", "half_angle_deg = 0.0"),
+        ["half_angle_deg = 0.0", "> 0"],
+    ),
+    (
+        "finger-dmin-above-dmax",
+        _replace(FINGERS, "d_min = 0.01, d_max = 0.02", "d_min = 0.03, d_max = 0.02"),
+        ["d_min = 0.03", "d_min < d_max"],
+    ),
+    (
+        "finger-start-outside-sector",
+        _replace(FINGERS, "start = [", "start = [-0.5, 0.0]\nxstart = ["),
+        ["agents[0]"],
+    ),
+    (
+        "finger-unknown-angle",
+        _replace(FINGERS, 'angle = "abs"', 'angle = "both"'),
+        ["params.angle = 'both'", "'abs'"],
+    ),
+    (
+        "finger-obstacles",
+        FINGERS + "\n[[obstacles]]\ncenter = [0.5, 0.5]\nradius = 0.1\n",
+        ["obstacles", "nonholonomic"],
+    ),
+    (
+        "dynamic-reading",
+        _replace(DYNAMIC, 'reading = "R1"', 'reading = "R2"'),
+        ["params.reading = 'R2'"],
+    ),
+    (
+        "dynamic-start-length",
+        _replace(
+            DYNAMIC,
+            "start = [0, 0.05, 1.5707963267948966, 0.0]",
+            "start = [0, 0.05, 1.5707963267948966]",
+        ),
+        ["agents[0].start", "expected 4 numbers"],
+    ),
+    (
+        "dynamic-radius-negative",
+        _replace(DYNAMIC, "radius = 0.01", "radius = -0.01"),
+        ["agents[0].radius = -0.01"],
+    ),
+    (
+        "dynamic-goal-outside-workspace",
+        _replace(DYNAMIC, "goal = [0.5, 0.05, 0]", "goal = [1.5, 0.05, 0]"),
+        ["agents[2].goal", "workspace"],
+    ),
     ("no-agents", 'name = "x"\nlaw = "fingers"\nduration = 1.0\ndt = 0.1\n', ["agents is missing"]),
 ]
 
 
-@pytest.mark.parametrize("text, expected", [(t, e) for _, t, e in BAD_FILES],
-                         ids=[i for i, _, _ in BAD_FILES])
+@pytest.mark.parametrize(
+    "text, expected", [(t, e) for _, t, e in BAD_FILES], ids=[i for i, _, _ in BAD_FILES]
+)
 def test_a_bad_file_exits_2_with_one_line_naming_the_problem(text, expected, tmp_path, capsys):
     path = tmp_path / "bad.toml"
     path.write_text(text)

@@ -27,9 +27,12 @@ def test_two_runs_write_identical_bytes(tmp_path, command, name, capsys):
 
 def _interrupt(args, tmp_path, wait_s):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "dualnav.cli", *args, "--out", str(out),
-                             "--no-plot"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dualnav.cli", *args, "--out", str(out), "--no-plot"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 60
     while not (out / "never").exists() and time.time() < deadline:
         time.sleep(0.2)

@@ -25,7 +25,10 @@ def test_every_example_is_covered():
 def test_example_runs_headless(name):
     result = subprocess.run(
         [sys.executable, str(EXAMPLES / name), "--steps", "40", "--headless"],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert result.returncode == 0, result.stderr
     assert CASES[name] in result.stdout

@@ -28,9 +28,11 @@ def controller_for(robot_name: str, scenario_name: str) -> Controller:
     return Controller(load_robot(robot_name), load_robot_scenario("x", text))
 
 
-@pytest.fixture(scope="module", params=[("dualnav-bimanual", "grasp"),
-                                        ("alex_psyonic_hands", "alex-enclose")],
-                ids=["bimanual", "alex"])
+@pytest.fixture(
+    scope="module",
+    params=[("dualnav-bimanual", "grasp"), ("alex_psyonic_hands", "alex-enclose")],
+    ids=["bimanual", "alex"],
+)
 def controller(request):
     return controller_for(*request.param)
 
@@ -86,6 +88,7 @@ def test_every_barrier_jacobian_matches_finite_differences(controller):
     assert any(type(lim).__name__ == "PlaneObstacleLimit" for lim in limits)
     for q in random_configurations(controller):
         for limit in limits:
+
             def margins(qq, limit=limit):
                 config.update(qq)
                 return limit.compute_margins(config)
@@ -109,8 +112,9 @@ def test_feasible_targets_are_tracked_exactly_by_every_solver(solver):
     for task in controller.finger_tasks:
         task.set_target_velocity(rng.uniform(-0.005, 0.005, 2))
     tasks = [*controller.twist_tasks, *controller.hold_tasks, *controller.finger_tasks]
-    result = solve_ik(config, tasks, controller.limits, controller.dt, solver=solver,
-                      damping=1e-12, safety=False)
+    result = solve_ik(
+        config, tasks, controller.limits, controller.dt, solver=solver, damping=1e-12, safety=False
+    )
     assert result.status == "optimal"
     for task in tasks:
         tracked = task.compute_jacobian(config) @ result.velocity

@@ -13,8 +13,15 @@ from dualnav.control.builtin import builtin_names, builtin_text
 from dualnav.control.planar_run import run_planar
 from dualnav.control.planar_scenario import load_planar_scenario
 
-PAPER = ["s0-fig1", "s0-fig2", "s0-fingers-dmin", "s0-fingers-dmax", "s0-fingers-angle",
-         "s1-pass", "s1-cross"]
+PAPER = [
+    "s0-fig1",
+    "s0-fig2",
+    "s0-fingers-dmin",
+    "s0-fingers-dmax",
+    "s0-fingers-angle",
+    "s1-pass",
+    "s1-cross",
+]
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +32,9 @@ def runs(tmp_path_factory):
     def get(name):
         if name not in cache:
             out = tmp_path_factory.mktemp(name)
-            metrics, _ = run_planar(f"built-in {name}", builtin_text("planar", name), out,
-                                    plot=(name == "s0-fig1"))
+            metrics, _ = run_planar(
+                f"built-in {name}", builtin_text("planar", name), out, plot=(name == "s0-fig1")
+            )
             cache[name] = (metrics, out)
         return cache[name]
 
@@ -132,8 +140,9 @@ def test_logged_phi_and_controls_equal_the_law_at_the_logged_state(runs, name):
             for i, n in enumerate(names):
                 u = law.control(i, pos)
                 assert law.evaluate(i, pos).phi == float(row[f"{n}.phi"])
-                np.testing.assert_allclose(u, [float(row[f"{n}.ux"]), float(row[f"{n}.uy"])],
-                                           rtol=1e-15, atol=0)
+                np.testing.assert_allclose(
+                    u, [float(row[f"{n}.ux"]), float(row[f"{n}.uy"])], rtol=1e-15, atol=0
+                )
 
 
 def test_dynamic_logged_controls_equal_the_law(runs):
@@ -145,8 +154,12 @@ def test_dynamic_logged_controls_equal_the_law(runs):
     rows = list(csv.DictReader(open(out / "trajectory.csv")))
     names = scenario.names
     for r in range(1, len(rows), 1013):
-        states = [np.array([[float(rows[k][f"{n}.{c}"]) for c in ("x", "y", "theta", "v")]
-                            for n in names]) for k in (r - 1, r)]
+        states = [
+            np.array(
+                [[float(rows[k][f"{n}.{c}"]) for c in ("x", "y", "theta", "v")] for n in names]
+            )
+            for k in (r - 1, r)
+        ]
         for i, n in enumerate(names):
             rate = ThetaNhRate()
             rate.update(law.theta_nh(i, states[0][:, :2]), scenario.dt)
@@ -160,18 +173,31 @@ def test_dynamic_logged_controls_equal_the_law(runs):
 def test_metrics_json_has_the_documented_keys(runs):
     metrics, out = runs("s0-fig1")
     on_disk = json.loads((out / "metrics.json").read_text())
-    for key in ("scenario", "law", "duration", "wall_time_s", "collision",
-                "constraint_violation", "agents"):
+    for key in (
+        "scenario",
+        "law",
+        "duration",
+        "wall_time_s",
+        "collision",
+        "constraint_violation",
+        "agents",
+    ):
         assert key in on_disk
     for agent in on_disk["agents"].values():
-        assert set(agent) == {"final_position_error", "final_heading_error",
-                              "min_distance_to_agents", "min_obstacle_clearance", "min_margin",
-                              "path_length"}
+        assert set(agent) == {
+            "final_position_error",
+            "final_heading_error",
+            "min_distance_to_agents",
+            "min_obstacle_clearance",
+            "min_margin",
+            "path_length",
+        }
     assert (out / "plot.png").stat().st_size > 10_000
 
 
 def test_trajectory_header_follows_the_spec(runs):
     _, out = runs("s0-fig1")
     header = open(out / "trajectory.csv").readline().strip().split(",")
-    assert header == ["t"] + [f"{n}.{c}" for n in ("leader", "follower")
-                              for c in ("x", "y", "theta", "phi", "u", "omega")]
+    assert header == ["t"] + [
+        f"{n}.{c}" for n in ("leader", "follower") for c in ("x", "y", "theta", "phi", "u", "omega")
+    ]

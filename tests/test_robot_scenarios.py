@@ -9,8 +9,16 @@ from dualnav.control.builtin import builtin_names, builtin_text
 from dualnav.control.robot_run import robot_metrics, simulate_robot
 from dualnav.control.robot_scenario import load_robot_scenario
 
-REQUIRED = ["enclose", "enclose-obstacle", "fingers-dmin", "fingers-dmax", "fingers-angle",
-            "grasp", "dynamic-hands", "alex-enclose"]
+REQUIRED = [
+    "enclose",
+    "enclose-obstacle",
+    "fingers-dmin",
+    "fingers-dmax",
+    "fingers-angle",
+    "grasp",
+    "dynamic-hands",
+    "alex-enclose",
+]
 CONVERGING_HANDS = ["enclose", "enclose-obstacle", "grasp", "alex-enclose"]
 
 

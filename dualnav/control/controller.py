@@ -129,8 +129,11 @@ class Controller:
         self.scenario = scenario
         self.dt = scenario.dt
         model = robot.model
-        self.q0 = (initial_configuration(robot, scenario) if q0 is None
-                   else self._check_q(np.asarray(q0, dtype=float)))
+        self.q0 = (
+            initial_configuration(robot, scenario)
+            if q0 is None
+            else self._check_q(np.asarray(q0, dtype=float))
+        )
         self.configuration = Configuration(model, q=self.q0)
         description = robot.description
         self.hands = list(description.hands)
@@ -151,8 +154,10 @@ class Controller:
         if q.shape != (model.nq,):
             raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
         if not np.all(np.isfinite(q)):
-            raise InvalidParameter(f"q contains NaN or infinite values at indices "
-                                   f"{np.flatnonzero(~np.isfinite(q)).tolist()}")
+            raise InvalidParameter(
+                f"q contains NaN or infinite values at indices "
+                f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
+            )
         return q.copy()
 
     def _work_plane(self, default: WorkPlane) -> WorkPlane:
@@ -164,8 +169,11 @@ class Controller:
             positions = [self.configuration.get_frame_position(h.frame) for h in self.hands]
             origin = np.mean(positions, axis=0)
         try:
-            return WorkPlane(origin=np.asarray(origin, float), x_axis=np.asarray(x_axis, float),
-                             y_axis=np.asarray(y_axis, float))
+            return WorkPlane(
+                origin=np.asarray(origin, float),
+                x_axis=np.asarray(x_axis, float),
+                y_axis=np.asarray(y_axis, float),
+            )
         except InvalidParameter as exc:
             raise ScenarioError(f"work_plane: {exc}") from exc
 
@@ -174,18 +182,26 @@ class Controller:
         known = [h.name for h in self.hands]
         for name in sc.hands:
             if name not in known:
-                raise ScenarioError(f"arms.{name}: robot {self.robot.name} has no hand {name!r}; "
-                                    "its hands are: " + ", ".join(known))
+                raise ScenarioError(
+                    f"arms.{name}: robot {self.robot.name} has no hand {name!r}; "
+                    "its hands are: " + ", ".join(known)
+                )
         self.hand_names = [h.name for h in self.hands]
         self.hand_law = sc.hand_law
         self.hand_states0 = self.measure_hands(self.configuration)
         index = {n: i for i, n in enumerate(self.hand_names)}
         params = self._law_params()
         if self.hand_law == "dynamic":
-            goals = np.array([sc.hands[n].goal if n in sc.hands else self.hand_states0[i]
-                              for i, n in enumerate(self.hand_names)], dtype=float)
-            radii = np.array([sc.hands[n].radius if n in sc.hands else 0.05
-                              for n in self.hand_names])
+            goals = np.array(
+                [
+                    sc.hands[n].goal if n in sc.hands else self.hand_states0[i]
+                    for i, n in enumerate(self.hand_names)
+                ],
+                dtype=float,
+            )
+            radii = np.array(
+                [sc.hands[n].radius if n in sc.hands else 0.05 for n in self.hand_names]
+            )
             self.hand_nav: Any = DynamicNavigation(params, goals, radii, names=self.hand_names)
         else:
             goals_list: list[Any] = []
@@ -194,23 +210,30 @@ class Controller:
                 spec = sc.hands.get(name)
                 if spec is not None and spec.follow is not None:
                     goals_list.append(None)
-                    formations.append(Formation(index[spec.follow.agent],
-                                                np.array(spec.follow.matrix, float),
-                                                np.array(spec.follow.offset, float)))
+                    formations.append(
+                        Formation(
+                            index[spec.follow.agent],
+                            np.array(spec.follow.matrix, float),
+                            np.array(spec.follow.offset, float),
+                        )
+                    )
                 else:
                     goal = spec.goal if spec is not None else self.hand_states0[i]
                     goals_list.append(np.array(goal, dtype=float))
                     formations.append(None)
-            self.hand_nav = NonholonomicNavigation(params, goals_list, formations, sc.obstacles,
-                                                   names=self.hand_names)
+            self.hand_nav = NonholonomicNavigation(
+                params, goals_list, formations, sc.obstacles, names=self.hand_names
+            )
             self.hand_law = "nonholonomic"
         for i, name in enumerate(self.hand_names):
             try:
                 self._evaluate_hand(i, self.hand_states0)
             except ConstraintViolation as exc:
-                raise ScenarioError(f"arms: the start pose of hand {name!r} "
-                                    f"{np.round(self.hand_states0[i], 4).tolist()} is outside "
-                                    f"the allowed set: {exc}") from exc
+                raise ScenarioError(
+                    f"arms: the start pose of hand {name!r} "
+                    f"{np.round(self.hand_states0[i], 4).tolist()} is outside "
+                    f"the allowed set: {exc}"
+                ) from exc
 
     def _law_params(self) -> Any:
         from dualnav.control.planar_scenario import _make_params
@@ -226,13 +249,17 @@ class Controller:
         for hand_name, fingers in sc.fingers.items():
             hand = next((h for h in self.hands if h.name == hand_name), None)
             if hand is None:
-                raise ScenarioError(f"fingers.{hand_name}: robot {self.robot.name} has no hand "
-                                    f"{hand_name!r}; its hands are: " + ", ".join(self.hand_names))
+                raise ScenarioError(
+                    f"fingers.{hand_name}: robot {self.robot.name} has no hand "
+                    f"{hand_name!r}; its hands are: " + ", ".join(self.hand_names)
+                )
             names = [f.name for f in hand.fingers]
             for finger_name in fingers:
                 if finger_name not in names:
-                    raise ScenarioError(f"fingers.{hand_name}.{finger_name}: hand {hand_name!r} "
-                                        "has no such finger; its fingers are: " + ", ".join(names))
+                    raise ScenarioError(
+                        f"fingers.{hand_name}.{finger_name}: hand {hand_name!r} "
+                        "has no such finger; its fingers are: " + ", ".join(names)
+                    )
         self.fingers: list[FingerAgent] = []
         self.finger_laws: list[tuple[Any, list[int]]] = []  # (law, agent indices) per hand
         tips: list[Any] = []
@@ -247,23 +274,55 @@ class Controller:
                     direction = finger.direction
                     if direction is None:
                         c = math.radians(s.center_deg)
-                        direction = math.cos(c) * hand.finger_plane_x + math.sin(c) * hand.finger_plane_y
-                    sector: Any = ConeSector(np.asarray(direction, float),
-                                             math.radians(s.half_angle_deg), s.d_min, s.d_max)
-                    tips.append(FingertipCone(hand.frame, finger.tip_frame, sector.direction,
-                                              sector.half_angle, s.d_min, s.d_max))
+                        direction = (
+                            math.cos(c) * hand.finger_plane_x + math.sin(c) * hand.finger_plane_y
+                        )
+                    sector: Any = ConeSector(
+                        np.asarray(direction, float),
+                        math.radians(s.half_angle_deg),
+                        s.d_min,
+                        s.d_max,
+                    )
+                    tips.append(
+                        FingertipCone(
+                            hand.frame,
+                            finger.tip_frame,
+                            sector.direction,
+                            sector.half_angle,
+                            s.d_min,
+                            s.d_max,
+                        )
+                    )
                 else:
                     sector = Sector.from_degrees(s.center_deg, s.half_angle_deg, s.d_min, s.d_max)
-                    tips.append(FingertipSector(hand.frame, finger.tip_frame, hand.finger_plane_x,
-                                                hand.finger_plane_y, sector.center,
-                                                sector.half_angle, s.d_min, s.d_max,
-                                                self.finger_params.angle))
+                    tips.append(
+                        FingertipSector(
+                            hand.frame,
+                            finger.tip_frame,
+                            hand.finger_plane_x,
+                            hand.finger_plane_y,
+                            sector.center,
+                            sector.half_angle,
+                            s.d_min,
+                            s.d_max,
+                            self.finger_params.angle,
+                        )
+                    )
                 goal = None if spec is None else np.asarray(spec.goal, float)
-                agents.append(FingerAgent(hand.name, finger.name, finger.tip_frame, sector,
-                                          goal if goal is not None else np.zeros(3 if three_d else 2),
-                                          spec is not None))
+                agents.append(
+                    FingerAgent(
+                        hand.name,
+                        finger.name,
+                        finger.tip_frame,
+                        sector,
+                        goal if goal is not None else np.zeros(3 if three_d else 2),
+                        spec is not None,
+                    )
+                )
             self.fingers.extend(agents)
-        self.finger_constraint = FingerConstraint(tips, alpha=sc.qp["barrier_alpha"]) if tips else None
+        self.finger_constraint = (
+            FingerConstraint(tips, alpha=sc.qp["barrier_alpha"]) if tips else None
+        )
         positions = self.measure_fingers(self.configuration)
         # Fingers without a goal hold their start position (a zero-velocity target).
         start = 0
@@ -282,7 +341,9 @@ class Controller:
                     if agent.goal.shape != (dim,):
                         raise ScenarioError(
                             f"fingers.{agent.label}.goal = {agent.goal.tolist()}: expected {dim} "
-                            f"numbers ({'3-D' if three_d else 'planar'} fingers of hand {hand.name})")
+                            f"numbers ({'3-D' if three_d else 'planar'} fingers of hand "
+                            f"{hand.name})"
+                        )
                     goals.append(agent.goal)
                 else:
                     goals.append(positions[i, :dim].copy())
@@ -296,29 +357,47 @@ class Controller:
                 try:
                     law.evaluate(j, local)
                 except ConstraintViolation as exc:
-                    raise ScenarioError(f"fingers: fingertip {self.fingers[i].label} starts outside "
-                                        f"its allowed set: {exc}") from exc
+                    raise ScenarioError(
+                        f"fingers: fingertip {self.fingers[i].label} starts outside "
+                        f"its allowed set: {exc}"
+                    ) from exc
 
     def _build_qp(self) -> None:
         sc = self.scenario
         model = self.robot.model
-        self.twist_tasks = [PlanarTwistTask(h.frame, h.heading_axis, self.plane,
-                                            position_cost=sc.qp["hand_weight"],
-                                            orientation_cost=sc.qp["hand_weight"])
-                            for h in self.hands]
-        self.hold_tasks = [PlaneHoldTask.from_configuration(self.configuration, h.frame, self.plane,
-                                                            gain=sc.qp["plane_gain"])
-                           for h in self.hands]
+        self.twist_tasks = [
+            PlanarTwistTask(
+                h.frame,
+                h.heading_axis,
+                self.plane,
+                position_cost=sc.qp["hand_weight"],
+                orientation_cost=sc.qp["hand_weight"],
+            )
+            for h in self.hands
+        ]
+        self.hold_tasks = [
+            PlaneHoldTask.from_configuration(
+                self.configuration, h.frame, self.plane, gain=sc.qp["plane_gain"]
+            )
+            for h in self.hands
+        ]
         self.finger_tasks: list[Any] = []
         for hand in self.hands:
             for finger in hand.fingers:
                 if hand.finger_model == "3d":
-                    self.finger_tasks.append(FingertipTask3D(hand.frame, finger.tip_frame,
-                                                             cost=sc.qp["finger_weight"]))
+                    self.finger_tasks.append(
+                        FingertipTask3D(hand.frame, finger.tip_frame, cost=sc.qp["finger_weight"])
+                    )
                 else:
-                    self.finger_tasks.append(FingertipTask(hand.frame, finger.tip_frame,
-                                                           hand.finger_plane_x, hand.finger_plane_y,
-                                                           cost=sc.qp["finger_weight"]))
+                    self.finger_tasks.append(
+                        FingertipTask(
+                            hand.frame,
+                            finger.tip_frame,
+                            hand.finger_plane_x,
+                            hand.finger_plane_y,
+                            cost=sc.qp["finger_weight"],
+                        )
+                    )
         self.posture_task = PostureTask(self.q0, cost=max(sc.qp["posture_weight"], 0.0))
         self.tasks = [*self.twist_tasks, *self.hold_tasks, *self.finger_tasks]
         if sc.qp["posture_weight"] > 0:
@@ -331,14 +410,26 @@ class Controller:
 
             # The law keeps the agents out of the obstacles; this makes it hold for the
             # robot too, whatever the tracking error (EQUATIONS.md §D.3 style barrier rows).
-            self.limits.append(PlaneObstacleLimit(
-                [h.frame for h in self.hands], self.plane.origin, self.plane.x_axis,
-                self.plane.y_axis, np.array([o.center for o in sc.obstacles]),
-                np.array([o.radius for o in sc.obstacles]), alpha=sc.qp["barrier_alpha"]))
+            self.limits.append(
+                PlaneObstacleLimit(
+                    [h.frame for h in self.hands],
+                    self.plane.origin,
+                    self.plane.x_axis,
+                    self.plane.y_axis,
+                    np.array([o.center for o in sc.obstacles]),
+                    np.array([o.radius for o in sc.obstacles]),
+                    alpha=sc.qp["barrier_alpha"],
+                )
+            )
         if sc.qp["hand_separation"] > 0 and len(self.hands) >= 2:
-            self.limits.append(HandSeparation(self.hands[0].frame, self.hands[1].frame,
-                                              sc.qp["hand_separation"],
-                                              alpha=sc.qp["barrier_alpha"]))
+            self.limits.append(
+                HandSeparation(
+                    self.hands[0].frame,
+                    self.hands[1].frame,
+                    sc.qp["hand_separation"],
+                    alpha=sc.qp["barrier_alpha"],
+                )
+            )
 
     # ------------------------------------------------------------------ measuring
     def measure_hands(self, configuration: Configuration) -> np.ndarray:
@@ -347,8 +438,9 @@ class Controller:
         if plane is None:
             plane = self._work_plane(self.robot.description.work_plane)
             self.plane = plane
-        return np.array([hand_state(configuration, h.frame, h.heading_axis, plane)
-                         for h in self.hands])
+        return np.array(
+            [hand_state(configuration, h.frame, h.heading_axis, plane) for h in self.hands]
+        )
 
     def measure_fingers(self, configuration: Configuration) -> np.ndarray:
         """Fingertips relative to their hands (finger plane, or hand frame for 3-D), ``(F, 3)``."""
@@ -390,8 +482,13 @@ class Controller:
                     rate = self._rates[i].update(c.theta_nh, self.dt) if self._rates else 0.0
                     controls[i] = (c.u, c.omega + rate)
                     phi[i] = c.phi
-                    self.speeds[i] = _hold_speed(float(self.speeds[i]), c.damping, c.drive, self.dt,
-                                                 self.hand_nav.params.reading == "R0")
+                    self.speeds[i] = _hold_speed(
+                        float(self.speeds[i]),
+                        c.damping,
+                        c.drive,
+                        self.dt,
+                        self.hand_nav.params.reading == "R0",
+                    )
                     commands[i] = (self.speeds[i], c.omega + rate)
                     goals[i] = self.hand_nav.goals[i] if hasattr(self.hand_nav, "goals") else 0.0
                 else:
@@ -407,8 +504,11 @@ class Controller:
             # Saturate to what the arm can do by one common factor: a uniform time scaling
             # keeps the unicycle's path (the ratio u/omega) and the signs the law chose.
             speed, turn = float(commands[i, 0]), float(commands[i, 1])
-            scale = min(1.0, self.scenario.hand_max_speed / max(abs(speed), 1e-300),
-                        self.scenario.hand_max_turn_rate / max(abs(turn), 1e-300))
+            scale = min(
+                1.0,
+                self.scenario.hand_max_speed / max(abs(speed), 1e-300),
+                self.scenario.hand_max_turn_rate / max(abs(turn), 1e-300),
+            )
             self.twist_tasks[i].set_unicycle_command(scale * speed, scale * turn)
         positions = self.measure_fingers(config)
         n_f = len(self.fingers)
@@ -438,20 +538,49 @@ class Controller:
                     task.set_feedforward(u)
                 else:
                     task.set_target_velocity(u)
-        result = solve_ik(config, self.tasks, self.limits, self.dt, solver=self.scenario.solver,
-                          damping=self.scenario.qp["damping"])
+        result = solve_ik(
+            config,
+            self.tasks,
+            self.limits,
+            self.dt,
+            solver=self.scenario.solver,
+            damping=self.scenario.qp["damping"],
+        )
         if result.info.reason:
             reasons.append(result.info.reason)
-        q_next = result.q_next if result.q_next is not None else config.integrate(result.velocity, self.dt)
-        separation = (float(np.linalg.norm(config.get_frame_position(self.hands[0].frame)
-                                           - config.get_frame_position(self.hands[1].frame)))
-                      if n_h >= 2 else math.inf)
-        return Tick(q=q, velocity=result.velocity, q_next=q_next, status=result.status,
-                    reason="; ".join(reasons), hand_states=states, hand_speeds=self.speeds.copy(),
-                    hand_controls=controls, hand_phi=phi, finger_positions=positions[:, :dim],
-                    finger_controls=finger_controls, finger_phi=finger_phi,
-                    finger_margins=finger_margins, hand_separation=separation,
-                    elapsed_s=time.perf_counter() - start, hand_goals=goals)
+        q_next = (
+            result.q_next
+            if result.q_next is not None
+            else config.integrate(result.velocity, self.dt)
+        )
+        separation = (
+            float(
+                np.linalg.norm(
+                    config.get_frame_position(self.hands[0].frame)
+                    - config.get_frame_position(self.hands[1].frame)
+                )
+            )
+            if n_h >= 2
+            else math.inf
+        )
+        return Tick(
+            q=q,
+            velocity=result.velocity,
+            q_next=q_next,
+            status=result.status,
+            reason="; ".join(reasons),
+            hand_states=states,
+            hand_speeds=self.speeds.copy(),
+            hand_controls=controls,
+            hand_phi=phi,
+            finger_positions=positions[:, :dim],
+            finger_controls=finger_controls,
+            finger_phi=finger_phi,
+            finger_margins=finger_margins,
+            hand_separation=separation,
+            elapsed_s=time.perf_counter() - start,
+            hand_goals=goals,
+        )
 
 
 def _hold_speed(v: float, damping: float, drive: float, dt: float, set_valued: bool) -> float:

@@ -21,11 +21,24 @@ def trajectory_columns(scenario: PlanarScenario) -> list[str]:
         if scenario.law == "fingers":
             columns += [f"{name}.x", f"{name}.y", f"{name}.phi", f"{name}.ux", f"{name}.uy"]
         elif scenario.law == "dynamic":
-            columns += [f"{name}.x", f"{name}.y", f"{name}.theta", f"{name}.v", f"{name}.phi",
-                        f"{name}.u", f"{name}.omega"]
+            columns += [
+                f"{name}.x",
+                f"{name}.y",
+                f"{name}.theta",
+                f"{name}.v",
+                f"{name}.phi",
+                f"{name}.u",
+                f"{name}.omega",
+            ]
         else:
-            columns += [f"{name}.x", f"{name}.y", f"{name}.theta", f"{name}.phi", f"{name}.u",
-                        f"{name}.omega"]
+            columns += [
+                f"{name}.x",
+                f"{name}.y",
+                f"{name}.theta",
+                f"{name}.phi",
+                f"{name}.u",
+                f"{name}.omega",
+            ]
     return columns
 
 

@@ -102,9 +102,10 @@ class MinimaTracker:
         n = positions.shape[0]
         if previous is not None:
             self.path_length += np.linalg.norm(positions - previous, axis=1)
-        if self._last_stored is None or np.max(
-            np.abs(positions - self._last_stored)
-        ) >= self._store_distance:
+        if (
+            self._last_stored is None
+            or np.max(np.abs(positions - self._last_stored)) >= self._store_distance
+        ):
             self._last_stored = positions.copy()
             self.dense_path.append(self._last_stored)
         if n > 1:
@@ -139,8 +140,14 @@ class _Recorder:
         self.goals = np.zeros((n_rows, n_agents, goal_dim))
         self.rows = 0
 
-    def add(self, t: float, states: np.ndarray, phi: list[float], controls: np.ndarray,
-            goals: np.ndarray) -> None:
+    def add(
+        self,
+        t: float,
+        states: np.ndarray,
+        phi: list[float],
+        controls: np.ndarray,
+        goals: np.ndarray,
+    ) -> None:
         r = self.rows
         self.times[r] = t
         self.states[r] = states
@@ -180,8 +187,9 @@ class _Run:
     state_dim = 3
     goal_dim = 3
 
-    def __init__(self, scenario: PlanarScenario, duration: float,
-                 progress: ProgressCallback | None) -> None:
+    def __init__(
+        self, scenario: PlanarScenario, duration: float, progress: ProgressCallback | None
+    ) -> None:
         self.scenario = scenario
         self.law = scenario.build_law()
         self.duration = duration
@@ -205,10 +213,16 @@ class _Run:
         wall = time.perf_counter() - start
         r = self.recorder.rows
         return PlanarResult(
-            times=self.recorder.times[:r], states=self.recorder.states[:r],
-            phi=self.recorder.phi[:r], controls=self.recorder.controls[:r],
-            goals=self.recorder.goals[:r], status=self.status, message=self.message,
-            steps=self.steps, wall_time_s=wall, tracker=self.tracker,
+            times=self.recorder.times[:r],
+            states=self.recorder.states[:r],
+            phi=self.recorder.phi[:r],
+            controls=self.recorder.controls[:r],
+            goals=self.recorder.goals[:r],
+            status=self.status,
+            message=self.message,
+            steps=self.steps,
+            wall_time_s=wall,
+            tracker=self.tracker,
         )
 
     def report(self, t: float) -> None:
@@ -305,8 +319,10 @@ class _NonholonomicRun(_SteppedRun):
     def step_limit(self, states: np.ndarray, controls: np.ndarray) -> float:
         speed = float(np.max(np.abs(controls[:, 0])))
         rate = float(np.max(np.abs(controls[:, 1])))
-        return min(self.max_disp / speed if speed > 0 else math.inf,
-                   self.max_rot / rate if rate > 0 else math.inf)
+        return min(
+            self.max_disp / speed if speed > 0 else math.inf,
+            self.max_rot / rate if rate > 0 else math.inf,
+        )
 
     def step(self, states: np.ndarray, controls: np.ndarray, h: float) -> np.ndarray:
         out = states.copy()
@@ -390,8 +406,11 @@ class _DynamicRun(_Run):
                 self.message = f"at t = {t:.6g} s: {exc}"
                 return
             self.recorder.add(
-                float(t), states, [c.phi for c in controls],
-                np.array([[c.u, c.omega] for c in controls]), self._goals,
+                float(t),
+                states,
+                [c.phi for c in controls],
+                np.array([[c.u, c.omega] for c in controls]),
+                self._goals,
             )
             if row + 1 == len(self.times):
                 return
@@ -409,8 +428,11 @@ class _DynamicRun(_Run):
         omega = np.array([c.omega for c in controls])
         v_inf = np.where(a > 0, b / np.where(a > 0, a, 1.0), 0.0)
         speed_bound = float(np.max(np.maximum(np.abs(v), np.abs(v_inf)) + np.abs(b) * period))
-        n_sub = max(1, math.ceil(speed_bound * period / self.max_disp),
-                    math.ceil(float(np.max(np.abs(omega))) * period / 0.01))
+        n_sub = max(
+            1,
+            math.ceil(speed_bound * period / self.max_disp),
+            math.ceil(float(np.max(np.abs(omega))) * period / 0.01),
+        )
         tau = period / n_sub
         x = states.copy()
         for _ in range(n_sub):
@@ -429,8 +451,9 @@ class _DynamicRun(_Run):
                 return x
         return x
 
-    def _velocity_step(self, v: np.ndarray, a: np.ndarray, b: np.ndarray,
-                       tau: float) -> tuple[np.ndarray, np.ndarray]:
+    def _velocity_step(
+        self, v: np.ndarray, a: np.ndarray, b: np.ndarray, tau: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Exact solution of v' = -a v + b over tau, and the distance travelled."""
         if self.reading != "R0" and np.all(a > 0):
             v_inf = b / a

@@ -79,8 +79,9 @@ def simulate_robot(
     except KeyboardInterrupt:
         status, message = "interrupted", "interrupted by the user (Ctrl-C)"
     times = scenario.dt * np.arange(len(ticks))
-    return RobotRun(scenario, controller, times, ticks, status, message,
-                    time.perf_counter() - start)
+    return RobotRun(
+        scenario, controller, times, ticks, status, message, time.perf_counter() - start
+    )
 
 
 def trajectory_columns(run: RobotRun) -> list[str]:
@@ -122,7 +123,10 @@ def _row(run: RobotRun, t: float, tick: Tick) -> list[float]:
 def write_trajectory(path: Path, run: RobotRun) -> None:
     """``trajectory.csv`` with full-precision floats."""
     lines = [",".join(trajectory_columns(run))]
-    lines += [",".join(map(repr, _row(run, float(t), tick))) for t, tick in zip(run.times, run.ticks)]
+    lines += [
+        ",".join(map(repr, _row(run, float(t), tick)))
+        for t, tick in zip(run.times, run.ticks, strict=False)
+    ]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
@@ -138,8 +142,11 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     qs = np.array([t.q for t in ticks] + [ticks[-1].q_next]) if ticks else np.zeros((0, model.nq))
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
     bounded = np.isfinite(lower) & np.isfinite(upper) & (upper < 1e10)
-    joint_margin = float(np.min(np.minimum(qs[:, bounded] - lower[bounded],
-                                           upper[bounded] - qs[:, bounded]))) if qs.size else math.nan
+    joint_margin = (
+        float(np.min(np.minimum(qs[:, bounded] - lower[bounded], upper[bounded] - qs[:, bounded])))
+        if qs.size
+        else math.nan
+    )
     hand_states = np.array([t.hand_states for t in ticks])
     final = ticks[-1]
     agents: dict[str, Any] = {}
@@ -149,10 +156,16 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     for i, name in enumerate(ctrl.hand_names):
         xy = hand_states[:, i, :2]
         goal = final.hand_goals[i]
-        others = [np.min(np.linalg.norm(xy - hand_states[:, j, :2], axis=1))
-                  for j in range(len(ctrl.hand_names)) if j != i]
-        clearance = (min(float(np.min(np.linalg.norm(xy - o.center, axis=1))) - o.radius
-                         for o in obstacles) if obstacles else math.inf)
+        others = [
+            np.min(np.linalg.norm(xy - hand_states[:, j, :2], axis=1))
+            for j in range(len(ctrl.hand_names))
+            if j != i
+        ]
+        clearance = (
+            min(float(np.min(np.linalg.norm(xy - o.center, axis=1))) - o.radius for o in obstacles)
+            if obstacles
+            else math.inf
+        )
         collision = collision or clearance <= 0
         agents[name] = {
             "final_position_error": float(np.linalg.norm(final.hand_states[i, :2] - goal[:2])),
@@ -169,8 +182,11 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
         m = margins_all[:, i, :].min(axis=0)
         law, idx = next((law, idx) for law, idx in ctrl.finger_laws if i in idx)
         goal = law.goals[idx.index(i)]
-        others = [np.min(np.linalg.norm(pos - np.array([t.finger_positions[j] for t in ticks]), axis=1))
-                  for j in idx if j != i]
+        others = [
+            np.min(np.linalg.norm(pos - np.array([t.finger_positions[j] for t in ticks]), axis=1))
+            for j in idx
+            if j != i
+        ]
         agents[finger.label] = {
             "final_position_error": float(np.linalg.norm(final.finger_positions[i] - goal)),
             "final_heading_error": None,
@@ -181,8 +197,11 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
         }
     if margins_all is not None:
         overall = margins_all.reshape(-1, 3).min(axis=0)
-        finger_min = {"d_max": float(overall[0]), "d_min": float(overall[1]),
-                      "angle": float(overall[2])}
+        finger_min = {
+            "d_max": float(overall[0]),
+            "d_min": float(overall[1]),
+            "angle": float(overall[2]),
+        }
     elapsed = np.array([t.elapsed_s for t in ticks]) * 1e6
     failures = sum(t.status != "optimal" for t in ticks)
     violation = any(v is not None and v < 0 for v in finger_min.values()) or joint_margin < -1e-9
@@ -206,8 +225,10 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
         "min_joint_limit_margin": joint_margin,
         "min_finger_margin": finger_min,
         "min_hand_separation": _none_if_inf(separation),
-        "tick_time_us": {"median": float(np.median(elapsed)) if elapsed.size else None,
-                         "p99": float(np.percentile(elapsed, 99)) if elapsed.size else None},
+        "tick_time_us": {
+            "median": float(np.median(elapsed)) if elapsed.size else None,
+            "p99": float(np.percentile(elapsed, 99)) if elapsed.size else None,
+        },
         "agents": agents,
     }
 
@@ -265,5 +286,7 @@ def _with_base(scenario: RobotScenario, base: Path) -> RobotScenario:
     return replace(scenario, base_dir=base)
 
 
-def _chain(progress: ProgressCallback | None, live: Any, scenario: RobotScenario) -> ProgressCallback | None:
+def _chain(
+    progress: ProgressCallback | None, live: Any, scenario: RobotScenario
+) -> ProgressCallback | None:
     return progress

@@ -99,7 +99,9 @@ class Table:
             unit=unit,
         )
 
-    def string(self, key: str, default: Any = _MISSING, choices: Iterable[str] | None = None) -> str:
+    def string(
+        self, key: str, default: Any = _MISSING, choices: Iterable[str] | None = None
+    ) -> str:
         """A string, optionally one of ``choices``."""
         value = self.raw(key, default)
         if not isinstance(value, str):
@@ -161,13 +163,17 @@ def check_number(
     if not math.isfinite(number):
         raise ScenarioError(f"{where} = {describe(value)}: expected a finite number{suffix}")
     if minimum is not None and number < minimum:
-        raise ScenarioError(f"{where} = {describe(value)}: expected a number >= {minimum:g}{suffix}")
+        raise ScenarioError(
+            f"{where} = {describe(value)}: expected a number >= {minimum:g}{suffix}"
+        )
     if exclusive_minimum is not None and number <= exclusive_minimum:
         raise ScenarioError(
             f"{where} = {describe(value)}: expected a number > {exclusive_minimum:g}{suffix}"
         )
     if maximum is not None and number > maximum:
-        raise ScenarioError(f"{where} = {describe(value)}: expected a number <= {maximum:g}{suffix}")
+        raise ScenarioError(
+            f"{where} = {describe(value)}: expected a number <= {maximum:g}{suffix}"
+        )
     if exclusive_maximum is not None and number >= exclusive_maximum:
         raise ScenarioError(
             f"{where} = {describe(value)}: expected a number < {exclusive_maximum:g}{suffix}"

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dualnav.errors import ConstraintViolation
+from dualnav.errors import ConstraintViolation, InvalidParameter
 
 FloatArray = NDArray[np.float64]
 
@@ -92,7 +92,10 @@ def navigation_function(
 
     Raises:
         ConstraintViolation: a factor is <= 0 (collision or violated constraint) or NaN.
+        InvalidParameter: the goal term is negative or not finite.
     """
+    if not (math.isfinite(goal_term) and goal_term >= 0.0):
+        raise InvalidParameter(f"goal term N = {goal_term!r}: expected a finite number >= 0")
     n_factors = len(factors)
     log_b_m = [0.0] * n_factors
     for m, b in enumerate(factors):

@@ -29,7 +29,7 @@ class CircleObstacle:
         center = np.asarray(self.center, dtype=float)
         if center.shape != (2,) or not np.all(np.isfinite(center)):
             raise InvalidParameter(
-                f"obstacle center = {self.center!r}: expected 2 finite numbers [m]"
+                f"obstacle center = {center.tolist()}: expected 2 finite numbers [m]"
             )
         if not (math.isfinite(self.radius) and self.radius >= 0.0):
             raise InvalidParameter(

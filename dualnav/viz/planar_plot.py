@@ -24,7 +24,9 @@ def _pyplot() -> Any:
 
 def _arrow(ax: Any, x: float, y: float, theta: float, length: float, color: str, **kw: Any) -> None:
     ax.annotate(
-        "", xy=(x + length * math.cos(theta), y + length * math.sin(theta)), xytext=(x, y),
+        "",
+        xy=(x + length * math.cos(theta), y + length * math.sin(theta)),
+        xytext=(x, y),
         arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.5, **kw},
     )
 
@@ -43,7 +45,10 @@ def plot_planar(scenario: Any, result: Any, path: Path | str, title: str | None 
     def world(points: np.ndarray) -> np.ndarray:
         return points @ rot.T + np.array([x0, y0]) if scenario.law == "fingers" else points
 
-    span = np.ptp(np.concatenate([states[:, :, :2].reshape(-1, 2), result.goals[:, :, :2].reshape(-1, 2)]), axis=0)
+    span = np.ptp(
+        np.concatenate([states[:, :, :2].reshape(-1, 2), result.goals[:, :, :2].reshape(-1, 2)]),
+        axis=0,
+    )
     arrow_len = 0.06 * max(float(np.max(span)), 1e-3)
     dense = result.tracker.dense_path
     dense_xy = np.array(dense + [states[-1, :, :2]]) if dense else states[:, :, :2]
@@ -58,12 +63,23 @@ def plot_planar(scenario: Any, result: Any, path: Path | str, title: str | None 
             ax.plot(path_xy[-1, 0], path_xy[-1, 1], "o", color=color)
             s = agent.sector
             centre = math.degrees(th0) + s.center_deg
-            ax.add_patch(Wedge((x0, y0), s.d_max, centre - s.half_angle_deg,
-                               centre + s.half_angle_deg, width=s.d_max - s.d_min,
-                               facecolor=color, alpha=0.12, edgecolor=color, lw=0.8))
+            ax.add_patch(
+                Wedge(
+                    (x0, y0),
+                    s.d_max,
+                    centre - s.half_angle_deg,
+                    centre + s.half_angle_deg,
+                    width=s.d_max - s.d_min,
+                    facecolor=color,
+                    alpha=0.12,
+                    edgecolor=color,
+                    lw=0.8,
+                )
+            )
         else:
-            _arrow(ax, path_xy[0, 0], path_xy[0, 1], float(states[0, i, 2]), arrow_len, color,
-                   ls="--")
+            _arrow(
+                ax, path_xy[0, 0], path_xy[0, 1], float(states[0, i, 2]), arrow_len, color, ls="--"
+            )
             _arrow(ax, path_xy[-1, 0], path_xy[-1, 1], float(states[-1, i, 2]), arrow_len, color)
             theta_goal = float(result.goals[-1, i, 2])
             _arrow(ax, goal[0], goal[1], theta_goal, 0.6 * arrow_len, "0.4")
@@ -73,8 +89,15 @@ def plot_planar(scenario: Any, result: Any, path: Path | str, title: str | None 
         ax.plot(x0, y0, "ks", ms=6)
         _arrow(ax, x0, y0, th0, arrow_len, "k")
     for obstacle in scenario.obstacles:
-        ax.add_patch(Circle(tuple(obstacle.center), obstacle.radius, facecolor="0.75",
-                            edgecolor="0.3", alpha=0.8))
+        ax.add_patch(
+            Circle(
+                tuple(obstacle.center),
+                obstacle.radius,
+                facecolor="0.75",
+                edgecolor="0.3",
+                alpha=0.8,
+            )
+        )
     if scenario.law == "dynamic":
         radius = scenario.law_params().workspace_radius
         ax.add_patch(Circle((0.0, 0.0), radius, fill=False, ls=":", color="0.5"))

@@ -39,18 +39,27 @@ def plot_robot_run(run: Any, path: Path | str) -> None:
         ax.plot(goals[i, 0], goals[i, 1], "x", color=c, ms=9, mew=2)
         _arrow(ax, goals[i, 0], goals[i, 1], float(goals[i, 2]), 0.6 * arrow, "0.4")
     for obstacle in ctrl.scenario.obstacles:
-        ax.add_patch(Circle(tuple(obstacle.center), obstacle.radius, facecolor="0.75",
-                            edgecolor="0.3", alpha=0.8))
+        ax.add_patch(
+            Circle(
+                tuple(obstacle.center),
+                obstacle.radius,
+                facecolor="0.75",
+                edgecolor="0.3",
+                alpha=0.8,
+            )
+        )
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.set_xlabel("work plane x [m]")
     ax.set_ylabel("work plane y [m]")
     ax.legend(loc="best", fontsize=8)
     status = "" if run.status == "completed" else f" ({run.status})"
-    ax.set_title(f"{ctrl.scenario.name} on {ctrl.robot.name}: hands ({ctrl.hand_law}), "
-                 f"t = {run.times[-1]:.3g} s{status}")
+    ax.set_title(
+        f"{ctrl.scenario.name} on {ctrl.robot.name}: hands ({ctrl.hand_law}), "
+        f"t = {run.times[-1]:.3g} s{status}"
+    )
     positions = np.array([t.finger_positions for t in ticks]) if ctrl.fingers else None
-    for h, hand in enumerate(ctrl.hands[:max(2, n_hands)]):
+    for h, hand in enumerate(ctrl.hands[: max(2, n_hands)]):
         fax = fig.add_subplot(grid[1, h])
         idx = [i for i, f in enumerate(ctrl.fingers) if f.hand == hand.name]
         for k, i in enumerate(idx):
@@ -68,9 +77,18 @@ def plot_robot_run(run: Any, path: Path | str) -> None:
             if hasattr(s, "center"):
                 centre = math.degrees(s.center)
                 half = math.degrees(s.half_angle)
-                fax.add_patch(Wedge((0, 0), s.d_max, centre - half, centre + half,
-                                    width=s.d_max - s.d_min, facecolor=c, alpha=0.12,
-                                    edgecolor=c))
+                fax.add_patch(
+                    Wedge(
+                        (0, 0),
+                        s.d_max,
+                        centre - half,
+                        centre + half,
+                        width=s.d_max - s.d_min,
+                        facecolor=c,
+                        alpha=0.12,
+                        edgecolor=c,
+                    )
+                )
         fax.plot(0, 0, "ks", ms=5)
         fax.set_aspect("equal", adjustable="datalim")
         fax.grid(True, alpha=0.3)

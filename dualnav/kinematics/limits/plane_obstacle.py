@@ -64,9 +64,12 @@ class PlaneObstacleLimit(BarrierLimit):
         self.centers = centers
         reach = radii + hand_radius
         self._reach2 = np.tile(reach**2, len(self.hand_frames))
-        self.offsets = np.tile(((1.0 + margin_fraction) ** 2 - 1.0) * reach**2, len(self.hand_frames))
-        self._names = tuple(f"{self.name}: {h} - obstacle {k}" for h in self.hand_frames
-                            for k in range(len(radii)))
+        self.offsets = np.tile(
+            ((1.0 + margin_fraction) ** 2 - 1.0) * reach**2, len(self.hand_frames)
+        )
+        self._names = tuple(
+            f"{self.name}: {h} - obstacle {k}" for h in self.hand_frames for k in range(len(radii))
+        )
 
     def margin_names(self) -> tuple[str, ...]:
         """``plane_obstacles: <hand> - obstacle <k>`` for each pair."""
@@ -91,5 +94,5 @@ class PlaneObstacleLimit(BarrierLimit):
         rows = []
         for h, frame in enumerate(self.hand_frames):
             planar = self.axes @ configuration.get_frame_jacobian(frame)[:3]  # (2, nv)
-            rows.append(2.0 * d[h * n:(h + 1) * n] @ planar)
+            rows.append(2.0 * d[h * n : (h + 1) * n] @ planar)
         return np.concatenate(rows) if rows else np.zeros((0, configuration.nv))
