@@ -62,7 +62,7 @@ def _format_value(value: Any) -> str:
 def format_metrics_table(metrics: dict[str, Any]) -> str:
     """A plain-text table of the per-agent metrics, with the run summary above it."""
     head = [f"{metrics['scenario']} ({metrics.get('law', '')}): status {metrics.get('status')}"]
-    summary = {
+    summary: dict[str, Any] = {
         k: metrics[k]
         for k in ("duration", "wall_time_s", "collision", "constraint_violation")
         if k in metrics
@@ -83,7 +83,7 @@ def format_metrics_table(metrics: dict[str, Any]) -> str:
         "min_margin": "margin dmax/dmin/ang",
         "path_length": "path [m]",
     }
-    rows = [[labels.get(c, c) for c in columns]]
+    rows: list[list[str]] = [[str(labels.get(c, c)) for c in columns]]
     for name, values in agents.items():
         rows.append([name] + [_format_value(values[c]) for c in columns[1:]])
     widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]

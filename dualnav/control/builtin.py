@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from dualnav.errors import ScenarioError
 
 _KINDS = ("planar", "robot")
 
 
-def _folder(kind: str) -> resources.abc.Traversable:
-    return resources.files("dualnav").joinpath("scenarios", kind)
+def _folder(kind: str) -> Any:
+    return resources.files("dualnav").joinpath("scenarios").joinpath(kind)
 
 
 def builtin_names(kind: str) -> list[str]:

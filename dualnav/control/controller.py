@@ -137,7 +137,7 @@ class Controller:
         self.configuration = Configuration(model, q=self.q0)
         description = robot.description
         self.hands = list(description.hands)
-        self.plane = self._work_plane(description.work_plane)
+        self.plane: Any = self._work_plane(description.work_plane)
         self._build_hand_law()
         self._build_fingers()
         self._build_qp()
@@ -347,7 +347,7 @@ class Controller:
                     goals.append(agent.goal)
                 else:
                     goals.append(positions[i, :dim].copy())
-            sectors = [self.fingers[i].sector for i in idx]
+            sectors: list[Any] = [self.fingers[i].sector for i in idx]
             names = [self.fingers[i].label for i in idx]
             law_class = FingerNavigation3D if three_d else FingerNavigation
             law = law_class(self.finger_params, sectors, np.array(goals), names=names)
@@ -434,7 +434,7 @@ class Controller:
     # ------------------------------------------------------------------ measuring
     def measure_hands(self, configuration: Configuration) -> np.ndarray:
         """Each hand's ``(x, y, theta)`` in the work plane (§D.1), shape ``(H, 3)``."""
-        plane = getattr(self, "plane", None)
+        plane: Any = getattr(self, "plane", None)
         if plane is None:
             plane = self._work_plane(self.robot.description.work_plane)
             self.plane = plane

@@ -175,8 +175,8 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
             "min_margin": None,
             "path_length": float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))),
         }
-    margins_all = np.array([t.finger_margins for t in ticks]) if ctrl.fingers else None
-    finger_min = {"d_max": None, "d_min": None, "angle": None}
+    margins_all = np.array([t.finger_margins for t in ticks]).reshape(len(ticks), -1, 3)
+    finger_min: dict[str, float | None] = {"d_max": None, "d_min": None, "angle": None}
     for i, finger in enumerate(ctrl.fingers):
         pos = np.array([t.finger_positions[i] for t in ticks])
         m = margins_all[:, i, :].min(axis=0)
@@ -195,7 +195,7 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
             "min_margin": {"d_max": float(m[0]), "d_min": float(m[1]), "angle": float(m[2])},
             "path_length": float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))),
         }
-    if margins_all is not None:
+    if ctrl.fingers:
         overall = margins_all.reshape(-1, 3).min(axis=0)
         finger_min = {
             "d_max": float(overall[0]),
