@@ -113,7 +113,7 @@ def test_feasible_targets_are_tracked_exactly_by_every_solver(solver):
         task.set_target_velocity(rng.uniform(-0.005, 0.005, 2))
     tasks = [*controller.twist_tasks, *controller.hold_tasks, *controller.finger_tasks]
     result = solve_ik(
-        config, tasks, controller.limits, controller.dt, solver=solver, damping=1e-12, safety=False
+        config, tasks, controller.limits, controller.dt, solver=solver, damping=1e-9, safety=False
     )
     assert result.status == "optimal"
     for task in tasks:

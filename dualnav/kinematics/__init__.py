@@ -11,6 +11,7 @@ from dualnav.kinematics.agent_states import (
 )
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.fingertip_states import (
+    FingertipSet,
     finger_plane_jacobian,
     finger_plane_position,
     fingertip_jacobian,
@@ -29,11 +30,13 @@ from dualnav.kinematics.limits import (
     planar_sector_constraints,
     safety_offsets,
 )
-from dualnav.kinematics.qp import build_ik, solve_ik
+from dualnav.kinematics.qp import build_ik, prepare_ik, solve_ik
+from dualnav.kinematics.qp_problem import IKProblem
 from dualnav.kinematics.safety import safe_step
 from dualnav.kinematics.tasks import (
     FingertipTask,
     FingertipTask3D,
+    FingertipTasks,
     PlanarTwistTask,
     PlaneHoldTask,
     PostureTask,
@@ -46,10 +49,13 @@ __all__ = [
     "FingerConstraint",
     "FingertipCone",
     "FingertipSector",
+    "FingertipSet",
     "FingertipTask",
     "FingertipTask3D",
+    "FingertipTasks",
     "HandSeparation",
     "IKInfo",
+    "IKProblem",
     "IKResult",
     "JointLimits",
     "Limit",
@@ -71,6 +77,7 @@ __all__ = [
     "planar_sector_constraints",
     "plane_axes",
     "plane_normal_in_hand",
+    "prepare_ik",
     "safe_step",
     "safety_offsets",
     "solve_ik",

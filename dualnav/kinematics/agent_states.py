@@ -21,6 +21,8 @@ The fingertip states are in :mod:`dualnav.kinematics.fingertip_states`.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -109,22 +111,56 @@ def plane_axes(plane: Plane) -> PlaneAxes:
     return PlaneAxes(origin, ex, ey, cross(ex, ey))
 
 
-def _heading(
-    configuration: Configuration, hand_frame: Frame, heading_axis: FloatArray, plane: Plane
-) -> tuple[FloatArray, FloatArray, float, float, tuple[FloatArray, ...]]:
-    axes = plane_axes(plane)
-    _, ex, ey, _ = axes
-    axis_world = configuration.get_frame_rotation(hand_frame) @ unit_vector(
-        heading_axis, "heading_axis"
-    )
-    ax, ay = float(axis_world @ ex), float(axis_world @ ey)
-    if np.hypot(ax, ay) < MIN_HEADING_PROJECTION:
+def _matvec(matrix: list[list[float]], vector: Sequence[float]) -> list[float]:
+    """``matrix @ vector`` on Python floats (3-vectors: far cheaper than numpy's)."""
+    v0, v1, v2 = vector
+    return [row[0] * v0 + row[1] * v1 + row[2] * v2 for row in matrix]
+
+
+def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a: Sequence[float], b: Sequence[float]) -> list[float]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _hand(configuration: Configuration, hand_frame: Frame) -> tuple[list[float], list[list[float]]]:
+    """Position and rotation of a hand as Python floats."""
+    return configuration.frame_floats(hand_frame)
+
+
+def hand_state_rows(
+    configuration: Configuration, hand_frame: Frame, heading_axis: FloatArray, axes: PlaneAxes
+) -> tuple[FloatArray, list[list[float]]]:
+    r"""``[x, y, \theta]`` and the map ``M`` ``(3, 6)`` of its rate from the hand's twist.
+
+    The Jacobian is ``M [J^v_H; J^\omega_H]``. The shared implementation of
+    :func:`hand_state` and :func:`hand_state_jacobian` for a unit ``heading_axis`` and a
+    validated plane (callers validate them once), on Python floats (3-vectors cost less
+    that way than as arrays). The rate row of ``\theta`` is ``(a\times r)^T J^\omega_H``
+    with ``r`` the fraction of :func:`hand_state_jacobian` (``r^T [a]_\times^T = (a\times
+    r)^T``).
+
+    Raises:
+        InvalidParameter: the projected heading axis vanishes (``theta`` undefined).
+    """
+    position, rotation = _hand(configuration, hand_frame)
+    ex, ey, origin = axes.x.tolist(), axes.y.tolist(), axes.origin.tolist()
+    axis_world = _matvec(rotation, heading_axis.tolist())
+    ax, ay = _dot(axis_world, ex), _dot(axis_world, ey)
+    norm2 = ax * ax + ay * ay
+    if norm2 < MIN_HEADING_PROJECTION**2:
         raise InvalidParameter(
             f"heading axis of {hand_frame!r} is normal to the work plane (its projection has "
-            f"norm {np.hypot(ax, ay):.3g} < {MIN_HEADING_PROJECTION:g}): theta is undefined; "
+            f"norm {math.sqrt(norm2):.3g} < {MIN_HEADING_PROJECTION:g}): theta is undefined; "
             "choose another heading axis or work plane"
         )
-    return axis_world, configuration.get_frame_position(hand_frame), ax, ay, axes
+    offset = [p - o for p, o in zip(position, origin, strict=True)]
+    state = np.array([_dot(offset, ex), _dot(offset, ey), math.atan2(ay, ax)])
+    r = [(ax * y - ay * x) / norm2 for x, y in zip(ex, ey, strict=True)]
+    zero = [0.0, 0.0, 0.0]
+    return state, [ex + zero, ey + zero, zero + _cross(axis_world, r)]
 
 
 def hand_state(
@@ -135,11 +171,8 @@ def hand_state(
     Raises:
         InvalidParameter: the projected heading axis vanishes (``theta`` undefined).
     """
-    _, position, ax, ay, (origin, ex, ey, _) = _heading(
-        configuration, hand_frame, heading_axis, plane
-    )
-    offset = position - origin
-    return np.array([offset @ ex, offset @ ey, np.arctan2(ay, ax)])
+    axis = unit_vector(heading_axis, "heading_axis")
+    return hand_state_rows(configuration, hand_frame, axis, plane_axes(plane))[0]
 
 
 def hand_state_jacobian(
@@ -157,16 +190,9 @@ def hand_state_jacobian(
     Raises:
         InvalidParameter: the projected heading axis vanishes (``theta`` undefined).
     """
-    axis_world, _, ax, ay, (_, ex, ey, _) = _heading(
-        configuration, hand_frame, heading_axis, plane
-    )
-    jacobian = configuration.get_frame_jacobian(hand_frame)
-    row_theta = (ax * ey - ay * ex) / (ax * ax + ay * ay)
-    result = np.empty((3, configuration.nv))
-    result[0] = ex @ jacobian[:3]
-    result[1] = ey @ jacobian[:3]
-    result[2] = (row_theta @ skew(axis_world).T) @ jacobian[3:]
-    return result
+    axis = unit_vector(heading_axis, "heading_axis")
+    rows = hand_state_rows(configuration, hand_frame, axis, plane_axes(plane))[1]
+    return np.array(rows) @ configuration.frame_jacobian(hand_frame)
 
 
 def plane_normal_in_hand(
@@ -180,6 +206,26 @@ def plane_normal_in_hand(
     return configuration.get_frame_rotation(hand_frame).T @ ez
 
 
+def out_of_plane_rows(
+    configuration: Configuration, hand_frame: Frame, axes: PlaneAxes, reference: FloatArray
+) -> tuple[FloatArray, list[list[float]]]:
+    r"""``[z, \tau_x, \tau_y]`` and the map ``M`` ``(3, 6)`` of its rate from the hand's twist.
+
+    The shared implementation of :func:`out_of_plane_state` and :func:`out_of_plane_jacobian`
+    for a validated plane and a unit ``reference``. With ``c = R_H b_{ref}``, the tilt rows
+    ``e_x^T M``, ``e_y^T M`` of ``M = -[e_z]_\times[c]_\times`` are ``(e_y\times c)^T`` and
+    ``(c\times e_x)^T`` (``e_z\times e_x = e_y``, ``w^T[c]_\times = (w\times c)^T``).
+    """
+    position, rotation = _hand(configuration, hand_frame)
+    ex, ey, ez, origin = axes.x.tolist(), axes.y.tolist(), axes.z.tolist(), axes.origin.tolist()
+    c = _matvec(rotation, reference.tolist())
+    tilt = _cross(ez, c)
+    offset = [p - o for p, o in zip(position, origin, strict=True)]
+    state = np.array([_dot(offset, ez), _dot(tilt, ex), _dot(tilt, ey)])
+    zero = [0.0, 0.0, 0.0]
+    return state, [ez + zero, zero + _cross(ey, c), zero + _cross(c, ex)]
+
+
 def out_of_plane_state(
     configuration: Configuration,
     hand_frame: Frame,
@@ -191,12 +237,8 @@ def out_of_plane_state(
     ``z = (p_H - o_w)\cdot e_z``; ``\tau`` as in the module docstring, zero when the hand's
     tilt equals the one at which ``normal_in_hand_reference`` was taken.
     """
-    origin, ex, ey, ez = plane_axes(plane)
     reference = unit_vector(normal_in_hand_reference, "normal_in_hand_reference")
-    c = configuration.get_frame_rotation(hand_frame) @ reference
-    tilt = cross(ez, c)
-    height = (configuration.get_frame_position(hand_frame) - origin) @ ez
-    return np.array([height, tilt @ ex, tilt @ ey])
+    return out_of_plane_rows(configuration, hand_frame, plane_axes(plane), reference)[0]
 
 
 def out_of_plane_jacobian(
@@ -215,13 +257,6 @@ def out_of_plane_jacobian(
     projected on ``e_x`` and ``e_y``; at the reference (``c = e_z``) the tilt rows are
     ``e_x^T J^\omega_H`` and ``e_y^T J^\omega_H``.
     """
-    _, ex, ey, ez = plane_axes(plane)
     reference = unit_vector(normal_in_hand_reference, "normal_in_hand_reference")
-    c = configuration.get_frame_rotation(hand_frame) @ reference
-    jacobian = configuration.get_frame_jacobian(hand_frame)
-    tilt_map = -skew(ez) @ skew(c)
-    result = np.empty((3, configuration.nv))
-    result[0] = ez @ jacobian[:3]
-    result[1] = (ex @ tilt_map) @ jacobian[3:]
-    result[2] = (ey @ tilt_map) @ jacobian[3:]
-    return result
+    rows = out_of_plane_rows(configuration, hand_frame, plane_axes(plane), reference)[1]
+    return np.array(rows) @ configuration.frame_jacobian(hand_frame)

@@ -3,16 +3,33 @@ r"""Fresh kinematics for one joint configuration, computed once per tick (EQUATI
 A :class:`Configuration` is the one object every task, limit and agent-state extraction
 takes (modelled on pink's ``Configuration``): it owns a copy of the Pinocchio data, keeps
 ``q`` read-only, and runs forward kinematics and the joint Jacobians once in
-:meth:`Configuration.update`. Frame Jacobians are then read in the world-aligned frame
+:meth:`Configuration.update`. Frame Jacobians are read in the world-aligned frame
 (``pin.LOCAL_WORLD_ALIGNED``): the rows are ``[linear; angular]`` with
 
 .. math::  v_F = J^v_F\,\dot q,\qquad \omega_F = J^\omega_F\,\dot q ,
 
 where ``v_F`` is the velocity of the frame origin and ``omega_F`` its angular velocity, both
 expressed in the world frame.
+
+**Tracked frames.** Every frame asked for once (by name, index or :meth:`track_frames`) is
+*tracked*: after each update, the first request reads the positions ``(T, 3)`` and
+rotations ``(T, 3, 3)`` of all tracked frames at once (from views of Pinocchio's frame
+placements, kept from the first request on). Frame Jacobians are computed once per update
+and frame (``pin.getFrameJacobian``); batched consumers (the fingertips) use the joint
+Jacobians ``J = [J^v_O; J^\omega]`` of ``pin.computeJointJacobians`` directly (world frame,
+``J^v_O`` the velocity of the point at the world origin), with
+
+.. math::  J^v_F = \big(J^v_O - [p_F]_\times J^\omega\big)\,S_F,\qquad J^\omega_F = J^\omega S_F ,
+
+``S_F`` the 0/1 diagonal of :meth:`Configuration.support_mask` selecting the joints that
+move the frame (what ``pin.getFrameJacobian`` does frame by frame).
 """
 
 from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -21,7 +38,17 @@ from numpy.typing import NDArray
 from dualnav.errors import FrameNotFound, InvalidParameter, format_names
 
 FloatArray = NDArray[np.float64]
+IndexArray = NDArray[np.intp]
 Frame = str | int
+
+#: ``p @ SKEW_BASIS`` reshaped to ``(3, 3)`` is the cross-product matrix ``[p]_x``.
+SKEW_BASIS = np.zeros((3, 9))
+SKEW_BASIS[2, 1] = SKEW_BASIS[0, 5] = SKEW_BASIS[1, 6] = -1.0
+SKEW_BASIS[1, 2] = SKEW_BASIS[2, 3] = SKEW_BASIS[0, 7] = 1.0
+
+
+#: Versions are unique over all configurations: a version names one state of one of them.
+_VERSIONS = itertools.count(1)
 
 
 class Configuration:
@@ -32,6 +59,10 @@ class Configuration:
         data: Pinocchio data to copy (a fresh one is created when ``None``).
         q: joint configuration, shape ``(nq,)``; ``pin.neutral(model)`` when ``None``.
 
+    Attributes:
+        version: a new number at every update, unique over all configurations: objects
+            caching values computed at a configuration store it and compare.
+
     Raises:
         InvalidParameter: ``q`` has the wrong shape or is not finite.
     """
@@ -41,10 +72,18 @@ class Configuration:
     ) -> None:
         self.model = model
         self.data = model.createData() if data is None else data.copy()
+        self.version = 0
         self._frame_ids: dict[str, int] = {}
-        self._jacobians: dict[int, FloatArray] = {}
-        self._placements: dict[int, tuple[FloatArray, FloatArray]] = {}
-        self._jacobians_fresh = False
+        self._rows: dict[int, int] = {}  # frame id -> row of the tracked arrays
+        self._tracked: list[int] = []
+        # views of the tracked frames' translations and rotations in self.data.oMf
+        self._translation_views: list[FloatArray] = []
+        self._rotation_views: list[FloatArray] = []
+        self._positions = np.zeros((0, 3))
+        self._frame_jacobians: dict[int, FloatArray] = {}
+        self._joint_jacobians: FloatArray | None = None
+        self._supports: dict[int, FloatArray] = {}
+        self._placements_fresh = self._joints_fresh = False
         self._q = np.empty(model.nq)
         self._scratch: Configuration | None = None
         self._velocity_names: tuple[str, ...] | None = None
@@ -67,42 +106,42 @@ class Configuration:
         """Dimension of the velocity vector (the QP variable)."""
         return int(self.model.nv)
 
-    def _check_q(self, q: FloatArray) -> FloatArray:
+    def _set_q(self, q: FloatArray) -> None:
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.nq,) or not np.all(np.isfinite(q)):
+        if q.shape != self._q.shape or not np.isfinite(q).all():
             raise InvalidParameter(
                 f"q has shape {q.shape} (finite: {bool(np.all(np.isfinite(q)))}): expected "
                 f"{self.model.nq} finite numbers (the model's nq)"
             )
-        return q
+        self._q[:] = q
+        self.version = next(_VERSIONS)
+        self._placements_fresh = False
+        self._frame_jacobians.clear()
+        self._joint_jacobians = None
 
     def update(self, q: FloatArray | None = None) -> None:
         """Set ``q`` (if given) and run forward kinematics and the joint Jacobians once.
 
+        Frame placements and Jacobians are then read on demand (see the module docstring).
+
         Args:
             q: new configuration, shape ``(nq,)``; ``None`` recomputes at the current one.
         """
-        if q is not None:
-            self._q[:] = self._check_q(q)
+        self._set_q(self._q if q is None else q)
         pin.computeJointJacobians(self.model, self.data, self._q)
-        pin.updateFramePlacements(self.model, self.data)
-        self._jacobians.clear()
-        self._placements.clear()
-        self._jacobians_fresh = True
+        self._joints_fresh = True
 
     def update_placements(self, q: FloatArray) -> None:
-        """Set ``q`` and compute frame placements only; Jacobians follow lazily when asked.
+        """Set ``q`` and run forward kinematics only; Jacobians follow lazily when asked.
 
         Cheaper than :meth:`update` when only positions are needed (the safety step of
         :func:`dualnav.kinematics.safe_step` checks constraints this way).
         """
-        self._q[:] = self._check_q(q)
+        self._set_q(q)
         pin.forwardKinematics(self.model, self.data, self._q)
-        pin.updateFramePlacements(self.model, self.data)
-        self._jacobians.clear()
-        self._placements.clear()
-        self._jacobians_fresh = False
+        self._joints_fresh = False
 
+    # ------------------------------------------------------------------ frames
     def get_frame_id(self, frame: Frame) -> int:
         """Index of ``frame`` (a name or an index) in the model.
 
@@ -128,24 +167,127 @@ class Configuration:
             self._frame_ids[frame] = frame_id
         return frame_id
 
+    def track_frames(self, frames: Sequence[Frame]) -> IndexArray:
+        """Rows of ``frames`` in the tracked arrays, shape ``(len(frames),)``.
+
+        Frames not tracked yet are added; their data are then computed at every update
+        (when asked for), together with the other tracked frames.
+
+        Raises:
+            FrameNotFound: a frame does not exist (the message lists those that do).
+        """
+        return np.array([self.track_frame(frame) for frame in frames], dtype=np.intp)
+
+    def track_frame(self, frame: Frame) -> int:
+        """Row of one frame in the tracked arrays (see :meth:`track_frames`)."""
+        frame_id = frame if type(frame) is int else self.get_frame_id(frame)
+        row = self._rows.get(frame_id)
+        if row is None:
+            frame_id = self.get_frame_id(frame_id)  # checks an integer's range
+            row = self._rows[frame_id] = len(self._tracked)
+            self._tracked.append(frame_id)
+            placement = self.data.oMf[frame_id]  # a reference: its arrays are views
+            self._translation_views.append(placement.translation)
+            self._rotation_views.append(placement.rotation)
+            self._placements_fresh = False
+        return row
+
+    def tracked_positions(self) -> FloatArray:
+        """Positions of the tracked frames in the world frame [m], ``(T, 3)``.
+
+        Read-only, replaced (not overwritten) at the next update.
+        """
+        if not self._placements_fresh:
+            pin.updateFramePlacements(self.model, self.data)
+            positions = np.array(self._translation_views).reshape(-1, 3)
+            positions.flags.writeable = False
+            self._positions = positions
+            self._placements_fresh = True
+        return self._positions
+
+    def frame_floats(self, frame: Frame) -> tuple[list[float], list[list[float]]]:
+        """Position ``[3]`` and rotation ``[3][3]`` of ``frame`` as Python floats.
+
+        For per-frame arithmetic on 3-vectors, cheaper in Python floats than in arrays.
+        """
+        row = self.track_frame(frame)
+        self.tracked_positions()  # brings the placements up to date
+        return self._translation_views[row].tolist(), self._rotation_views[row].tolist()
+
+    def tracked_rotations(self, rows: Sequence[int] | IndexArray) -> FloatArray:
+        """Rotations to the world frame of the tracked frames in ``rows``, ``(k, 3, 3)``.
+
+        Gathered for these rows only (most tracked frames are points whose rotation nobody
+        reads); a new array.
+        """
+        self.tracked_positions()  # brings the placements up to date
+        views = self._rotation_views
+        return np.array([views[row] for row in rows]).reshape(-1, 3, 3)
+
+    def _joints_ready(self) -> None:
+        if not self._joints_fresh:
+            pin.computeJointJacobians(self.model, self.data, self._q)
+            self._joints_fresh = True
+
+    def joint_jacobians(self) -> FloatArray:
+        r"""The joint Jacobians ``[J^v_O; J^\omega]`` in the world frame, ``(6, nv)`` (read-only).
+
+        ``J^v_O`` is the velocity of the point at the world origin; a copy of
+        ``data.J`` in C order, made once per update.
+        """
+        if self._joint_jacobians is None:
+            self._joints_ready()
+            jacobians = np.ascontiguousarray(self.data.J)
+            jacobians.flags.writeable = False
+            self._joint_jacobians = jacobians
+        return self._joint_jacobians
+
+    def support_mask(self, frame: Frame) -> FloatArray:
+        """1 for the velocity coordinates of the joints moving ``frame``, else 0, ``(nv,)``."""
+        frame_id = self.get_frame_id(frame)
+        mask = self._supports.get(frame_id)
+        if mask is None:
+            mask = np.zeros(self.model.nv)
+            for joint_id in self.model.supports[self.model.frames[frame_id].parentJoint]:
+                joint = self.model.joints[joint_id]
+                mask[joint.idx_v : joint.idx_v + joint.nv] = 1.0
+            mask.flags.writeable = False
+            self._supports[frame_id] = mask
+        return mask
+
+    def frame_jacobian(self, frame: Frame) -> FloatArray:
+        r"""World-aligned Jacobian ``[J^v; J^\omega]`` of ``frame``, ``(6, nv)``, read-only.
+
+        Computed once per update (``pin.getFrameJacobian``) and shared: do not keep it
+        beyond the next update.
+        """
+        frame_id = self.get_frame_id(frame)
+        jacobian = self._frame_jacobians.get(frame_id)
+        if jacobian is None:
+            self.track_frame(frame_id)
+            self.tracked_positions()  # the placement the Jacobian is taken at
+            self._joints_ready()
+            jacobian = pin.getFrameJacobian(
+                self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+            jacobian.flags.writeable = False
+            self._frame_jacobians[frame_id] = jacobian
+        return jacobian
+
     def get_transform_frame_to_world(self, frame: Frame) -> pin.SE3:
         """Placement of ``frame`` in the world frame (a copy)."""
-        return pin.SE3(self.data.oMf[self.get_frame_id(frame)])
+        position, rotation = self.get_frame_placement(frame)
+        return pin.SE3(np.array(rotation), np.array(position))
 
     def get_frame_placement(self, frame: Frame) -> tuple[FloatArray, FloatArray]:
         """Position ``(3,)`` [m] and rotation ``(3, 3)`` of ``frame`` in the world frame.
 
-        Read-only arrays, cached until the next update.
+        Read-only copies.
         """
-        frame_id = self.get_frame_id(frame)
-        placement = self._placements.get(frame_id)
-        if placement is None:
-            transform = self.data.oMf[frame_id]
-            position, rotation = np.array(transform.translation), np.array(transform.rotation)
-            position.flags.writeable = False
-            rotation.flags.writeable = False
-            placement = self._placements[frame_id] = (position, rotation)
-        return placement
+        row = self.track_frame(frame)
+        position, rotation = self.tracked_positions()[row].copy(), self.tracked_rotations([row])[0]
+        position.flags.writeable = rotation.flags.writeable = False
+        return position, rotation
 
     def get_frame_position(self, frame: Frame) -> FloatArray:
         """Position of the origin of ``frame`` in the world frame [m], ``(3,)`` (read-only)."""
@@ -158,21 +300,13 @@ class Configuration:
     def get_frame_jacobian(self, frame: Frame) -> FloatArray:
         r"""World-aligned Jacobian of ``frame``: ``[J^v; J^\omega]``, shape ``(6, nv)`` (read-only).
 
-        Computed once per :meth:`update` and cached.
+        A copy of :meth:`frame_jacobian`.
         """
-        frame_id = self.get_frame_id(frame)
-        jacobian = self._jacobians.get(frame_id)
-        if jacobian is None:
-            if not self._jacobians_fresh:
-                pin.computeJointJacobians(self.model, self.data, self._q)
-                self._jacobians_fresh = True
-            jacobian = pin.getFrameJacobian(
-                self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )
-            jacobian.flags.writeable = False
-            self._jacobians[frame_id] = jacobian
+        jacobian = self.frame_jacobian(frame).copy()
+        jacobian.flags.writeable = False
         return jacobian
 
+    # ------------------------------------------------------------------ motion
     def integrate(self, velocity: FloatArray, dt: float) -> FloatArray:
         r"""The configuration reached by moving at ``velocity`` for ``dt``: ``q \oplus \dot q\,dt``.
 
@@ -184,11 +318,11 @@ class Configuration:
             The new configuration, shape ``(nq,)`` (``pin.integrate``; ``q`` is unchanged).
         """
         velocity = np.asarray(velocity, dtype=float)
-        if velocity.shape != (self.model.nv,) or not np.all(np.isfinite(velocity)):
+        if velocity.shape != (self.model.nv,) or not np.isfinite(velocity).all():
             raise InvalidParameter(
                 f"velocity has shape {velocity.shape}: expected {self.model.nv} finite numbers"
             )
-        if not (np.isfinite(dt) and dt > 0.0):
+        if not (math.isfinite(dt) and dt > 0.0):
             raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
         return pin.integrate(self.model, self._q, velocity * dt)
 

@@ -9,16 +9,26 @@ relative to the hand, expressed in the hand frame:
 The arm's joints drop out of this Jacobian exactly when the hand is rigid, as law (12)
 assumes. For planar fingers (§B) the state is the pair of finger-plane coordinates
 ``q_{j0} = [r_H\cdot f_x,\ r_H\cdot f_y]`` with ``f_x, f_y`` axes of the hand frame.
+
+:class:`FingertipSet` evaluates many fingertips at once, each in its own basis ``B`` (rows
+``f_x, f_y, f_n`` of a finger plane, or the identity for the hand frame): positions
+``B\,r_H`` and Jacobians ``B\,\dot r_H/\dot q`` as batched array operations over the tracked
+frames of the :class:`~dualnav.kinematics.Configuration`, computed once per update.
 """
 
 from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.kinematics.agent_states import skew, unit_vector
-from dualnav.kinematics.configuration import Configuration, Frame
+from dualnav.kinematics.agent_states import unit_vector
+from dualnav.kinematics.configuration import SKEW_BASIS, Configuration, Frame
+from dualnav.kinematics.tracking import VersionCache
 
 FloatArray = NDArray[np.float64]
 
@@ -40,12 +50,156 @@ def finger_plane_basis(plane_x: FloatArray, plane_y: FloatArray) -> FloatArray:
     return np.stack([fx, fy, np.cross(fx, fy)])
 
 
+class _Binding:
+    """Where a fingertip set's frames are in one configuration, and which joints move them."""
+
+    def __init__(
+        self,
+        configuration: Configuration,
+        hand_frames: Sequence[Frame],
+        tip_frames: Sequence[Frame],
+    ) -> None:
+        self.configuration = configuration
+        self.hands = configuration.track_frames(hand_frames)
+        self.tips = configuration.track_frames(tip_frames)
+        self.distinct_hands, self.hand_of_tip = np.unique(self.hands, return_inverse=True)
+        # S_j - S_H: the joints between each hand and its fingertip, (N, 1, nv)
+        self.mask = np.array(
+            [
+                configuration.support_mask(tip) - configuration.support_mask(hand)
+                for hand, tip in zip(hand_frames, tip_frames, strict=True)
+            ]
+        ).reshape(len(tip_frames), 1, configuration.nv)
+
+
+class FingertipSet:
+    r"""Fingertips relative to their hands, evaluated together (EQUATIONS.md §D.1).
+
+    Args:
+        hand_frames: the hand frame of each fingertip.
+        tip_frames: the fingertip frames, same length.
+        bases: rotation ``B`` of each fingertip from the hand frame to the coordinates
+            used, shape ``(N, 3, 3)``; ``None``: the hand frame itself.
+
+    Values are cached per configuration update: asking twice in one tick costs nothing,
+    and :meth:`shared` hands the same set to every task and limit naming the same
+    fingertips in the same bases, so they share that work too.
+    """
+
+    _registry: ClassVar[weakref.WeakValueDictionary[tuple, FingertipSet]] = (
+        weakref.WeakValueDictionary()
+    )
+
+    @classmethod
+    def shared(
+        cls,
+        hand_frames: Sequence[Frame],
+        tip_frames: Sequence[Frame],
+        bases: FloatArray | None = None,
+    ) -> FingertipSet:
+        """The live set with these frames and bases, or a new one (same arguments)."""
+        key = (
+            tuple(hand_frames),
+            tuple(tip_frames),
+            None if bases is None else np.asarray(bases, dtype=float).tobytes(),
+        )
+        found = cls._registry.get(key)
+        if found is None:
+            found = cls._registry[key] = cls(hand_frames, tip_frames, bases)
+        return found
+
+    def __init__(
+        self,
+        hand_frames: Sequence[Frame],
+        tip_frames: Sequence[Frame],
+        bases: FloatArray | None = None,
+    ) -> None:
+        if len(hand_frames) != len(tip_frames):
+            raise InvalidParameter(
+                f"{len(hand_frames)} hand frames for {len(tip_frames)} fingertips: expected "
+                "one hand frame per fingertip"
+            )
+        count = len(tip_frames)
+        self.hand_frames = tuple(hand_frames)
+        self.tip_frames = tuple(tip_frames)
+        self.bases = np.tile(np.eye(3), (count, 1, 1)) if bases is None else np.array(bases)
+        if self.bases.shape != (count, 3, 3):
+            raise InvalidParameter(
+                f"fingertip bases have shape {self.bases.shape}: expected ({count}, 3, 3)"
+            )
+        self._bindings: dict[int, _Binding] = {}
+        self._identity = bool(np.all(self.bases == np.eye(3)))
+        self._states = VersionCache()
+        self._jacobians = VersionCache()
+
+    def __len__(self) -> int:
+        return len(self.tip_frames)
+
+    def _bind(self, configuration: Configuration) -> _Binding:
+        """The fingertips' rows in ``configuration``'s tracked arrays (looked up once)."""
+        binding = self._bindings.get(id(configuration))
+        if binding is None or binding.configuration is not configuration:
+            if len(self._bindings) >= 8:  # a few configurations at a time (tick + safety)
+                self._bindings.pop(next(iter(self._bindings)))
+            binding = self._bindings[id(configuration)] = _Binding(
+                configuration, self.hand_frames, self.tip_frames
+            )
+        return binding
+
+    def states(self, configuration: Configuration) -> tuple[FloatArray, FloatArray, FloatArray]:
+        r"""``(positions, to_local, offsets)`` of every fingertip.
+
+        ``B r_H`` ``(N, 3)``, ``B R_H^T`` ``(N, 3, 3)`` and ``p_j - p_H`` in the world frame
+        ``(N, 3)``.
+        """
+        state = self._states.get(configuration)
+        if state is None:
+            binding = self._bind(configuration)
+            positions = configuration.tracked_positions()
+            offsets = positions[binding.tips] - positions[binding.hands]
+            # each distinct hand's rotation once, then one row per fingertip
+            rotations = configuration.tracked_rotations(binding.distinct_hands)
+            to_local = rotations[binding.hand_of_tip].transpose(0, 2, 1)
+            if not self._identity:
+                to_local = self.bases @ to_local
+            local = np.matmul(to_local, offsets[:, :, None])[:, :, 0]
+            state = (local, to_local, offsets)
+            self._states.put(configuration, state)
+        return state  # type: ignore[return-value]
+
+    def positions(self, configuration: Configuration) -> FloatArray:
+        """Fingertip positions ``B R_H^T (p_j - p_H)`` [m], shape ``(N, 3)``."""
+        return self.states(configuration)[0]
+
+    def jacobians(self, configuration: Configuration) -> FloatArray:
+        r"""Jacobians of :meth:`positions`, shape ``(N, 3, nv)``.
+
+        .. math::  B\,R_H^T\big(J^v_j - J^v_H + [p_j - p_H]_\times J^\omega_H\big)
+            = B\,R_H^T\big(J^v_O - [p_j]_\times J^\omega\big)(S_j - S_H)
+
+        (the hand's terms cancel on the joints that move both: see
+        :mod:`~dualnav.kinematics.configuration` for ``J^v_O``, ``J^\omega``, ``S``).
+        """
+        jacobian = self._jacobians.get(configuration)
+        if jacobian is None:
+            binding = self._bind(configuration)
+            _, to_local, _ = self.states(configuration)
+            joint = configuration.joint_jacobians()
+            positions = configuration.tracked_positions()[binding.tips]
+            # (J^v_O - [p_j]_x J^w)(S_j - S_H): the two skew products as one matrix product
+            shift = (positions @ SKEW_BASIS).reshape(-1, 3) @ joint[3:]
+            in_world = joint[:3] - shift.reshape(-1, 3, joint.shape[1])
+            in_world *= binding.mask
+            jacobian = to_local @ in_world
+            self._jacobians.put(configuration, jacobian)
+        return jacobian  # type: ignore[return-value]
+
+
 def fingertip_position(
     configuration: Configuration, hand_frame: Frame, tip_frame: Frame
 ) -> FloatArray:
     r"""Fingertip position in the hand frame, ``R_H^T (p_j - p_H)`` [m], shape ``(3,)``."""
-    hand_position, hand_rotation = configuration.get_frame_placement(hand_frame)
-    return hand_rotation.T @ (configuration.get_frame_position(tip_frame) - hand_position)
+    return FingertipSet([hand_frame], [tip_frame]).positions(configuration)[0]
 
 
 def fingertip_jacobian(
@@ -55,12 +209,7 @@ def fingertip_jacobian(
 
     .. math::  R_H^T\big(J^v_j - J^v_H + [p_j - p_H]_\times J^\omega_H\big).
     """
-    hand_position, hand_rotation = configuration.get_frame_placement(hand_frame)
-    jacobian_hand = configuration.get_frame_jacobian(hand_frame)
-    jacobian_tip = configuration.get_frame_jacobian(tip_frame)
-    offset = configuration.get_frame_position(tip_frame) - hand_position
-    in_world = jacobian_tip[:3] - jacobian_hand[:3] + skew(offset) @ jacobian_hand[3:]
-    return hand_rotation.T @ in_world
+    return FingertipSet([hand_frame], [tip_frame]).jacobians(configuration)[0]
 
 
 def finger_plane_position(

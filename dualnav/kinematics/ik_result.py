@@ -61,7 +61,7 @@ class IKResult:
 
     def __post_init__(self) -> None:
         velocity = np.asarray(self.velocity, dtype=float)
-        if velocity.ndim != 1 or not np.all(np.isfinite(velocity)):
+        if velocity.ndim != 1 or not np.isfinite(velocity).all():
             raise InvalidParameter(f"IK velocity {velocity!r}: expected a finite (nv,) array")
         if self.status not in (OPTIMAL, RELAXED, ZERO):
             raise InvalidParameter(

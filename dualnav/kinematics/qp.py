@@ -20,29 +20,38 @@ heavy penalty ``\sigma``. If that fails too, the command is zero velocity. It ne
 out of the loop and never returns NaN; the reason is reported in :class:`IKInfo`. Then the
 safety step (:func:`~dualnav.kinematics.safe_step`) scales the command so that every
 constraint holds exactly on the integrated configuration.
+
+**Built once, updated in place.** The first call with a list of tasks and limits at a
+configuration builds an :class:`~dualnav.kinematics.IKProblem` (row layout, names, task
+groups) and a persistent solver (:mod:`~dualnav.kinematics.qp_backends`); later calls with
+the same objects only evaluate them and update the solver's data. ``daqp`` is the default:
+on dualnav's problems it is the fastest backend that meets the accuracy bar (joint limits
+exact after integration, finger constraints >= 0 along the random closed loops of the
+tests; see ``benchmarks/tick.py`` for the figures).
 """
 
 from __future__ import annotations
 
 import time
-import warnings
+import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import qpsolvers
-import scipy.sparse as sparse
 from numpy.typing import NDArray
 
-from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.ik_result import OPTIMAL, RELAXED, ZERO, IKInfo, IKResult
 from dualnav.kinematics.limits.limit import Limit
+from dualnav.kinematics.qp_backends import SPARSE_SOLVERS, Backend, make_backend
+from dualnav.kinematics.qp_problem import IKProblem
 from dualnav.kinematics.safety import safe_step
 from dualnav.kinematics.tasks.task import Task
 
 FloatArray = NDArray[np.float64]
+
+__all__ = ["SPARSE_SOLVERS", "build_ik", "prepare_ik", "solve_ik"]
 
 #: Largest constraint violation [velocity units] accepted from a solver.
 FEASIBILITY_TOLERANCE = 1e-6
@@ -63,51 +72,71 @@ RELAXED_SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
     "proxqp": {"eps_abs": 1e-6, "eps_rel": 0.0, "max_iter": 2000},
     "daqp": {},
 }
-SPARSE_SOLVERS = ("osqp", "scs", "clarabel", "piqp", "highs")
+#: Problems kept per configuration (one per list of tasks and limits it is solved with).
+MAX_CACHED_PROBLEMS = 8
 
 
-@dataclass(frozen=True)
-class _Assembly:
-    problem: qpsolvers.Problem
-    row_names: tuple[str, ...]
-    hard_rows: NDArray[np.bool_]
+class _Cached:
+    """A problem and the solvers set up for it."""
+
+    def __init__(self, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
+        self.problem = IKProblem(tasks, limits)
+        self.backends: dict[Any, Backend] = {}
+        # the command is clipped to the bounds: limits exact inside them need no check
+        self.checked_limits = [limit for limit in limits if not limit.exact_bounds]
+
+    def backend(self, solver: str, options: dict[str, Any], relaxed: bool = False) -> Backend:
+        try:
+            key: Any = (solver, relaxed, *sorted(options.items()))
+            hash(key)
+        except TypeError:  # an unhashable option value
+            key = (solver, relaxed, repr(sorted(options.items())))
+        backend = self.backends.get(key)
+        if backend is None:
+            defaults = (RELAXED_SOLVER_OPTIONS if relaxed else SOLVER_OPTIONS).get(solver, {})
+            backend = self.backends[key] = make_backend(solver, {**defaults, **options})
+        return backend
 
 
-def _assemble(
+_CACHE: weakref.WeakKeyDictionary[Configuration, dict[tuple, _Cached]] = weakref.WeakKeyDictionary()
+
+
+def _cached(
+    configuration: Configuration, tasks: Sequence[Task], limits: Sequence[Limit]
+) -> _Cached:
+    """The problem of these tasks and limits at this configuration, built on first use.
+
+    The entry holds the tasks and limits themselves, so their ids in the key stay theirs.
+    """
+    problems = _CACHE.get(configuration)
+    if problems is None:
+        problems = _CACHE[configuration] = {}
+    key = (*map(id, tasks), None, *map(id, limits))
+    entry = problems.get(key)
+    if entry is None:
+        if len(problems) >= MAX_CACHED_PROBLEMS:
+            problems.pop(next(iter(problems)))
+        entry = problems[key] = _Cached(tasks, limits)
+    return entry
+
+
+def prepare_ik(
     configuration: Configuration,
     tasks: Sequence[Task],
     limits: Sequence[Limit],
-    dt: float,
-    damping: float,
-) -> _Assembly:
-    if not (np.isfinite(dt) and dt > 0.0):
-        raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
-    if not (np.isfinite(damping) and damping >= 0.0):
-        raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
-    nv = configuration.nv
-    P = damping * np.eye(nv)
-    c = np.zeros(nv)
-    for task in tasks:
-        task_P, task_c = task.compute_qp_objective(configuration)
-        P += task_P
-        c += task_c
-    lb = ub = None
-    rows_G, rows_h, names, hard = [], [], [], []
-    for limit in limits:
-        bounds = limit.compute_qp_bounds(configuration, dt)
-        if bounds is not None:
-            lb = bounds[0] if lb is None else np.maximum(lb, bounds[0])
-            ub = bounds[1] if ub is None else np.minimum(ub, bounds[1])
-        rows = limit.compute_qp_inequalities(configuration, dt)
-        if rows is not None:
-            rows_G.append(rows[0])
-            rows_h.append(rows[1])
-            names.extend(limit.row_names())
-            hard.extend([limit.hard] * rows[1].size)
-    G = np.vstack(rows_G) if rows_G else None
-    h = np.concatenate(rows_h) if rows_h else None
-    problem = qpsolvers.Problem(P, c, G, h, lb=lb, ub=ub)
-    return _Assembly(problem, tuple(names), np.array(hard, dtype=bool))
+    solver: str = "daqp",
+    **solver_options: Any,
+) -> tuple[IKProblem, Backend]:
+    """The problem and the solver that :func:`solve_ik` uses for these objects.
+
+    Built on first use and kept (per configuration) for the next calls with the same task
+    and limit objects; for inspection and for timing the stages of a tick separately.
+
+    Raises:
+        InvalidParameter: the solver is not installed (the message lists those that are).
+    """
+    entry = _cached(configuration, tasks, limits)
+    return entry.problem, entry.backend(solver, solver_options)
 
 
 def build_ik(
@@ -125,101 +154,31 @@ def build_ik(
         limits: bounds and inequality rows.
         dt: control step [s] (enters the position bounds and the barrier rows).
         damping: ``\mu``, Tikhonov regularization of ``\dot q``.
+
+    Returns:
+        A problem owning copies of the arrays (``G``, ``h`` are ``None`` without rows).
     """
-    return _assemble(configuration, tasks, limits, dt, damping).problem
+    problem = _cached(configuration, tasks, limits).problem
+    problem.assemble(configuration, dt, damping)
+    G, h = (problem.G.copy(), problem.h.copy()) if problem.h.size else (None, None)
+    return qpsolvers.Problem(
+        problem.P.copy(), problem.c.copy(), G=G, h=h, lb=problem.lb.copy(), ub=problem.ub.copy()
+    )
 
 
-def _check_solver(solver: str) -> None:
-    if solver not in qpsolvers.available_solvers:
-        raise InvalidParameter(
-            f"QP solver {solver!r} is not installed; installed solvers: "
-            + ", ".join(sorted(qpsolvers.available_solvers))
-        )
-
-
-def _violation(problem: qpsolvers.Problem, x: FloatArray) -> float:
-    worst = 0.0
-    if problem.G is not None:
-        worst = max(worst, float(np.max(problem.G @ x - problem.h, initial=0.0)))
-    if problem.lb is not None:
-        worst = max(worst, float(np.max(problem.lb - x, initial=0.0)))
-    if problem.ub is not None:
-        worst = max(worst, float(np.max(x - problem.ub, initial=0.0)))
-    return worst
-
-
-def _run_solver(
-    problem: qpsolvers.Problem, solver: str, options: dict[str, Any], check_rows: bool = True
-) -> tuple[FloatArray | None, str]:
-    """Solve; return ``(x, "")`` or ``(None, reason)``. Never raises.
-
-    ``check_rows=False`` (relaxed problem) skips the check of the inequality rows, which
-    hold only up to the slack anyway; the bounds are clipped by the caller.
-    """
-    if solver in SPARSE_SOLVERS:
-        G = None if problem.G is None else sparse.csc_matrix(problem.G)
-        problem = qpsolvers.Problem(
-            sparse.csc_matrix(problem.P), problem.q, G, problem.h, lb=problem.lb, ub=problem.ub
-        )
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            solution = qpsolvers.solve_problem(problem, solver=solver, **options)
-    except Exception as error:  # a backend failure must not stop the control loop
-        return None, f"{solver} raised {type(error).__name__}: {error}"
-    x = solution.x
-    if not solution.found or x is None:
-        status = ""
-        info = (solution.extras or {}).get("info")
-        if info is not None and hasattr(info, "status"):
-            status = f" (status {info.status!r})"
-        return None, f"{solver} found no solution{status}"
-    x = np.asarray(x, dtype=float)
-    if not np.all(np.isfinite(x)):
-        return None, f"{solver} returned a non-finite solution"
-    violation = _violation(problem, x) if check_rows else 0.0
+def _checked(
+    problem: IKProblem, solver: str, x: FloatArray | None, reason: str
+) -> tuple[FloatArray | None, str, FloatArray | None]:
+    """``(x, reason, slacks)``, ``x = None`` if missing, non-finite or violating the limits."""
+    if x is None:
+        return None, reason, None
+    if not np.isfinite(x).all():
+        return None, f"{solver} returned a non-finite solution", None
+    slacks = problem.slacks(x)
+    violation = -float(slacks.min(initial=0.0))
     if violation > FEASIBILITY_TOLERANCE:
-        return None, f"{solver} solution violates the constraints by {violation:.3g}"
-    return x, ""
-
-
-def _relaxed_problem(assembly: _Assembly, slack_weight: float) -> qpsolvers.Problem:
-    problem = assembly.problem
-    nv = problem.P.shape[0]
-    soft = ~assembly.hard_rows
-    m = int(np.count_nonzero(soft))
-    P = np.zeros((nv + m, nv + m))
-    P[:nv, :nv] = problem.P
-    P[nv:, nv:] = slack_weight * np.eye(m)
-    c = np.concatenate([problem.q, np.zeros(m)])
-    G = np.zeros((problem.G.shape[0], nv + m))
-    G[:, :nv] = problem.G
-    G[np.flatnonzero(soft), nv + np.arange(m)] = -1.0
-    lb = np.concatenate([np.full(nv, -np.inf) if problem.lb is None else problem.lb, np.zeros(m)])
-    ub = np.concatenate([np.full(nv, np.inf) if problem.ub is None else problem.ub,
-                         np.full(m, np.inf)])
-    return qpsolvers.Problem(P, c, G, problem.h, lb=lb, ub=ub)
-
-
-def _active_constraints(
-    configuration: Configuration, assembly: _Assembly, x: FloatArray
-) -> tuple[str, ...]:
-    problem = assembly.problem
-    active: list[str] = []
-    if problem.lb is not None or problem.ub is not None:
-        names = configuration.velocity_names()
-        for bound, side, gap in (
-            (problem.lb, "lower", None if problem.lb is None else x - problem.lb),
-            (problem.ub, "upper", None if problem.ub is None else problem.ub - x),
-        ):
-            if bound is None or gap is None:
-                continue
-            hits = np.flatnonzero(np.isfinite(bound) & (gap <= ACTIVE_TOLERANCE))
-            active.extend(f"velocity bound: {names[i]} {side}" for i in hits)
-    if problem.G is not None:
-        gap = problem.h - problem.G @ x
-        active.extend(assembly.row_names[i] for i in np.flatnonzero(gap <= ACTIVE_TOLERANCE))
-    return tuple(active)
+        return None, f"{solver} solution violates the constraints by {violation:.3g}", None
+    return x, "", slacks
 
 
 def solve_ik(
@@ -227,7 +186,7 @@ def solve_ik(
     tasks: Sequence[Task],
     limits: Sequence[Limit],
     dt: float,
-    solver: str = "osqp",
+    solver: str = "daqp",
     damping: float = 1e-12,
     safety: bool = True,
     slack_weight: float = 1e4,
@@ -236,15 +195,21 @@ def solve_ik(
 ) -> IKResult:
     r"""Solve the QP of one tick with the infeasibility policy and the safety step.
 
+    The problem's structure and the solver are set up on the first call with a given list
+    of tasks and limits at a configuration, and reused (values updated in place) on the
+    next calls with the same objects: pass the same tasks and limits every tick.
+
     Args:
         configuration: the current configuration (updated).
         tasks: the cost terms.
         limits: bounds and inequality rows.
         dt: control step [s].
-        solver: any backend in ``qpsolvers.available_solvers``.
+        solver: any backend in ``qpsolvers.available_solvers`` (``daqp``, the default, is
+            the fastest exact one on dualnav's problems: see ``benchmarks/tick.py``).
         damping: ``\mu``, Tikhonov regularization of ``\dot q``.
         safety: run :func:`~dualnav.kinematics.safe_step` on the command (the result then
-            carries ``q_next`` and the scaled velocity).
+            carries ``q_next`` and the scaled velocity), on the limits not marked
+            ``exact_bounds`` (the command is clipped to the bounds first).
         slack_weight: ``\sigma``, the penalty on the relaxed rows' slack [1/(m/s)^2 or
             1/(rad/s)^2: rows are normalized, so a slack is a velocity].
         max_halvings: the safety step's number of halvings.
@@ -259,32 +224,41 @@ def solve_ik(
             Errors raised while evaluating a task or limit (e.g. an undefined heading, a
             missing frame) are modelling errors, not infeasible ticks, and are not caught.
     """
-    _check_solver(solver)
-    assembly = _assemble(configuration, tasks, limits, dt, damping)
-    options = {**SOLVER_OPTIONS.get(solver, {}), **solver_options}
+    entry = _cached(configuration, tasks, limits)
+    backend = entry.backend(solver, solver_options)
+    problem = entry.problem
+    problem.assemble(configuration, dt, damping)
     start = time.perf_counter()
-    x, reason = _run_solver(assembly.problem, solver, options)
+    x, reason = backend.solve(
+        problem.P, problem.c, problem.G, problem.h, problem.lb, problem.ub, problem.structure
+    )
+    x, reason, slacks = _checked(problem, solver, x, reason)
     status, max_slack = OPTIMAL, 0.0
-    if x is None and assembly.problem.G is not None and np.any(~assembly.hard_rows):
-        relaxed = _relaxed_problem(assembly, slack_weight)
-        relaxed_options = {**RELAXED_SOLVER_OPTIONS.get(solver, {}), **solver_options}
-        x_relaxed, reason_relaxed = _run_solver(relaxed, solver, relaxed_options, False)
-        if x_relaxed is not None:
+    if x is None and not problem.hard_rows.all():
+        P, c, G, h, lb, ub = problem.relaxed(slack_weight)
+        x_relaxed, reason_relaxed = entry.backend(solver, solver_options, relaxed=True).solve(
+            P, c, G, h, lb, ub, problem.structure
+        )
+        if x_relaxed is not None and np.isfinite(x_relaxed).all():
             nv = configuration.nv
             x, status = x_relaxed[:nv], RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
+            slacks = problem.slacks(x)
         else:
-            reason += f"; relaxed problem: {reason_relaxed}"
+            reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
     if x is None:
         x, status = np.zeros(configuration.nv), ZERO
     solve_time = time.perf_counter() - start
-    problem = assembly.problem
-    if status != ZERO and problem.lb is not None:
-        x = np.clip(x, problem.lb, problem.ub)  # remove solver round-off on hard bounds
-    active = _active_constraints(configuration, assembly, x) if status != ZERO else ()
+    active: tuple[str, ...] = ()
+    if status != ZERO:
+        x = np.minimum(np.maximum(x, problem.lb), problem.ub)  # solver round-off on hard bounds
+        assert slacks is not None  # computed with x
+        names = problem.names
+        active = tuple(names[i] for i in np.flatnonzero(slacks <= ACTIVE_TOLERANCE))
     q_next, scale = None, 1.0
     if safety:
-        q_next, scale = safe_step(configuration, x, dt, limits, max_halvings)
+        # x lies within every limit's bounds here (clipped, or zero)
+        q_next, scale = safe_step(configuration, x, dt, entry.checked_limits, max_halvings)
         x = scale * x
     info = IKInfo(solver, reason, status == RELAXED, max_slack, active, scale, solve_time)
     return IKResult(x, status, info, q_next)

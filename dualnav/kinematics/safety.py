@@ -66,10 +66,10 @@ def safe_step(
     candidate = configuration.scratch()
     scale = 1.0
     for _ in range(max_halvings + 1):
-        q_next = configuration.integrate(scale * velocity, dt)
+        q_next = configuration.integrate(velocity if scale == 1.0 else scale * velocity, dt)
         candidate.update_placements(q_next)
         margins = collect_margins(candidate, limits)
-        if np.all(margins >= floor):
+        if (margins >= floor).all():
             return q_next, scale
         scale *= 0.5
     return np.array(configuration.q), 0.0

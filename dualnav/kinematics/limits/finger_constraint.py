@@ -16,7 +16,10 @@ those of :mod:`~dualnav.kinematics.limits.sector_functions`, or any callable
 
 All fingertips are evaluated together: one batched call of the sector functions per kind,
 and the chain rule ``\nabla_p c\;B\,R_H^T\,(J^v_j - J^v_H + [p_j - p_H]_\times J^\omega_H)``
-(``B`` the finger-plane basis) as batched matrix products.
+(``B`` the finger-plane basis) as one batched matrix product over the relative Jacobians of a
+:class:`~dualnav.kinematics.fingertip_states.FingertipSet` (shared with the fingertip tasks
+naming the same fingertips). The values at a configuration are kept until its next update,
+so the safety step's check at the current configuration costs nothing.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.fingertip_states import FingertipSet
 from dualnav.kinematics.limits.fingertip_sets import (
     FingertipCone,
     FingertipSector,
@@ -36,9 +40,10 @@ from dualnav.kinematics.limits.fingertip_sets import (
 )
 from dualnav.kinematics.limits.limit import BarrierLimit
 from dualnav.kinematics.limits.sector_functions import (
-    cone_sector_constraints,
+    cone_constraints_squared,
     planar_sector_constraints,
 )
+from dualnav.kinematics.tracking import VersionCache
 
 FloatArray = NDArray[np.float64]
 CONSTRAINT_LABELS = ("d_max", "d_min", "angle")
@@ -79,7 +84,17 @@ class FingerConstraint(BarrierLimit):
             for label in CONSTRAINT_LABELS
         )
         tips = self.fingertips
-        self._basis = np.array([tip.basis for tip in tips]).reshape(len(tips), 3, 3)
+        self.fingertip_set = FingertipSet.shared(
+            [tip.hand_frame for tip in tips],
+            [tip.tip_frame for tip in tips],
+            np.array([tip.basis for tip in tips]).reshape(len(tips), 3, 3),
+        )
+        self._values = VersionCache()  # values at the tick's and the candidate's states
+        self._d_max = np.array([tip.d_max for tip in tips])
+        self._d_min = np.array([tip.d_min for tip in tips])
+        self._half = np.array([tip.half_angle for tip in tips])
+        self._d_max2, self._half2 = self._d_max**2, self._half**2
+        self._signed = np.array([getattr(tip, "angle_variant", "abs") == "signed" for tip in tips])
         self._groups = []  # (indices, kind, parameters) of the batched kinds
         for kind, select in (
             ("abs", lambda t: isinstance(t, FingertipSector) and t.angle_variant == "abs"),
@@ -91,14 +106,26 @@ class FingerConstraint(BarrierLimit):
             )
             if index.size:
                 chosen = [tips[i] for i in index]
-                shared = {key: np.array([getattr(t, key) for t in chosen])
-                          for key in ("half_angle", "d_min", "d_max")}
-                if kind == "cone":
-                    shared["direction"] = np.array([t.direction for t in chosen])
+                shared = {
+                    key: np.array([getattr(t, key) for t in chosen])
+                    for key in ("half_angle", "d_min", "d_max")
+                }
+                if kind == "cone":  # squared sizes, computed once
+                    shared = {
+                        "direction": np.array([t.direction for t in chosen]),
+                        "half_angle2": shared["half_angle"] ** 2,
+                        "d_min2": shared["d_min"] ** 2,
+                        "d_max2": shared["d_max"] ** 2,
+                    }
                 else:
                     shared["center"] = np.array([t.center for t in chosen])
                 self._groups.append((index, kind, shared))
         self._custom = [i for i, t in enumerate(tips) if t.function is not None]
+        self._one_group = (
+            len(self._groups) == 1
+            and not self._custom
+            and np.array_equal(self._groups[0][0], np.arange(len(tips)))
+        )
 
     @classmethod
     def from_hands(
@@ -133,36 +160,42 @@ class FingerConstraint(BarrierLimit):
         For planar fingers the first two columns are the finger-plane position ``q_{j0}``;
         for 3-D fingers the rows are the hand-frame positions ``r_H``.
         """
-        return self._relative(configuration)[0]
+        return self.fingertip_set.positions(configuration).copy()
 
-    def _relative(
-        self, configuration: Configuration
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        count = len(self.fingertips)
-        hand_rotations = np.empty((count, 3, 3))
-        offsets = np.empty((count, 3))
-        for i, tip in enumerate(self.fingertips):
-            hand_position, hand_rotation = configuration.get_frame_placement(tip.hand_frame)
-            hand_rotations[i] = hand_rotation
-            offsets[i] = configuration.get_frame_position(tip.tip_frame) - hand_position
-        to_local = self._basis @ hand_rotations.transpose(0, 2, 1)  # world -> [f_x; f_y; f_n]
-        return np.einsum("nij,nj->ni", to_local, offsets), to_local, offsets
+    def _group_values(
+        self,
+        local: FloatArray,
+        index: NDArray[np.intp],
+        kind: str,
+        shared: dict[str, Any],
+        jacobian: bool,
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """Values ``(k, 3)`` and gradients ``(k, 3, d)`` of one batched kind of fingertip."""
+        if kind == "cone":
+            return cone_constraints_squared(local[index], **shared, gradient=jacobian)
+        return planar_sector_constraints(
+            local[index, :2], **shared, angle_variant=kind, gradient=jacobian
+        )
 
     def _evaluate(
         self, configuration: Configuration, jacobian: bool
     ) -> tuple[FloatArray, FloatArray]:
         count = len(self.fingertips)
-        local, to_local, offsets = self._relative(configuration)
+        local = self.fingertip_set.positions(configuration)
+        if self._one_group:  # every fingertip of one kind, in order: no scatter into arrays
+            values, gradients = self._group_values(local, *self._groups[0], jacobian)
+            flat = values.reshape(-1)
+            self._values.put(configuration, flat)
+            if gradients is None:
+                return flat, np.zeros((0, configuration.nv))
+            relative = self.fingertip_set.jacobians(configuration)[:, : gradients.shape[-1]]
+            return flat, (gradients @ relative).reshape(3 * count, configuration.nv)
         values = np.empty((count, 3))
-        gradients = np.zeros((count, 3, 3))  # w.r.t. the local position (planar: 2 columns)
+        all_gradients = np.zeros((count, 3, 3)) if jacobian else None  # w.r.t. local position
         for index, kind, shared in self._groups:
-            if kind == "cone":
-                value, gradient = cone_sector_constraints(local[index], **shared)
-                gradients[index] = gradient
-            else:
-                value, gradient = planar_sector_constraints(local[index, :2], **shared,
-                                                            angle_variant=kind)
-                gradients[index, :, :2] = gradient
+            value, gradient = self._group_values(local, index, kind, shared, jacobian)
+            if all_gradients is not None and gradient is not None:
+                all_gradients[index, :, : gradient.shape[-1]] = gradient
             values[index] = value
         for i in self._custom:
             tip = self.fingertips[i]
@@ -176,27 +209,46 @@ class FingerConstraint(BarrierLimit):
                     f"{gradient.shape}: expected (3,) and (3, {tip.dimension})"
                 )
             values[i] = value
-            gradients[i, :, : tip.dimension] = gradient
-        if not jacobian:
-            return values.reshape(-1), np.zeros((0, configuration.nv))
-        nv = configuration.nv
-        hand = np.empty((count, 6, nv))
-        tip_linear = np.empty((count, 3, nv))
-        for i, tip in enumerate(self.fingertips):
-            hand[i] = configuration.get_frame_jacobian(tip.hand_frame)
-            tip_linear[i] = configuration.get_frame_jacobian(tip.tip_frame)[:3]
-        angular = hand[:, 3:]
-        o0, o1, o2 = (offsets[:, k, None] for k in range(3))
-        in_world = tip_linear - hand[:, :3]  # + [offset]x J^w of the hand
-        in_world[:, 0] += o1 * angular[:, 2] - o2 * angular[:, 1]
-        in_world[:, 1] += o2 * angular[:, 0] - o0 * angular[:, 2]
-        in_world[:, 2] += o0 * angular[:, 1] - o1 * angular[:, 0]
-        chain = gradients @ to_local  # (n, 3, 3): d c / d (world offset)
-        return values.reshape(-1), (chain @ in_world).reshape(3 * count, nv)
+            if all_gradients is not None:
+                all_gradients[i, :, : tip.dimension] = gradient
+        flat = values.reshape(-1)
+        self._values.put(configuration, flat)
+        if all_gradients is None:
+            return flat, np.zeros((0, configuration.nv))
+        chain = all_gradients @ self.fingertip_set.jacobians(configuration)  # (n, 3, nv)
+        return flat, chain.reshape(3 * count, configuration.nv)
+
+    def compute_set_margins(self, configuration: Configuration) -> FloatArray:
+        r"""Distances to each fingertip's set bounds, ``(n, 3)``, negative outside.
+
+        ``d_{\max} - \rho``, ``\rho - d_{\min}`` [m] and ``d_\theta - |\theta|``
+        (``d_\theta - \theta`` for the signed variant) [rad]; ``NaN`` for tips with a custom
+        function.
+
+        Read back from the constraint values (``\rho^2 = d_{\max}^2 - c_1``,
+        ``\theta^2 = d_\theta^2 - c_3``), so after the tick's QP this costs a few array
+        operations for all fingertips.
+        """
+        values = self.compute_margins(configuration).reshape(-1, 3)
+        rho = np.sqrt(np.maximum(self._d_max2 - values[:, 0], 0.0))
+        angle = np.where(
+            self._signed,
+            values[:, 2],
+            self._half - np.sqrt(np.maximum(self._half2 - values[:, 2], 0.0)),
+        )
+        margins = np.empty((rho.size, 3))
+        np.subtract(self._d_max, rho, out=margins[:, 0])
+        np.subtract(rho, self._d_min, out=margins[:, 1])
+        margins[:, 2] = angle
+        margins[self._custom] = np.nan
+        return margins
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:
         """The values ``c_1, c_2, c_3`` of every fingertip, shape ``(3 n,)``."""
-        return self._evaluate(configuration, jacobian=False)[0]
+        values = self._values.get(configuration)
+        if values is not None:
+            return values.copy()  # type: ignore[attr-defined]
+        return self._evaluate(configuration, jacobian=False)[0].copy()
 
     def compute_margin_jacobian(self, configuration: Configuration) -> FloatArray:
         r"""``\nabla_q c`` of every fingertip constraint, shape ``(3 n, nv)``."""
@@ -206,4 +258,5 @@ class FingerConstraint(BarrierLimit):
         self, configuration: Configuration
     ) -> tuple[FloatArray, FloatArray]:
         """Both at once (one evaluation of each fingertip)."""
-        return self._evaluate(configuration, jacobian=True)
+        values, jacobian = self._evaluate(configuration, jacobian=True)
+        return values.copy(), jacobian

@@ -78,9 +78,11 @@ class FingertipSector:
         """Values ``(3,)`` and gradients ``(3, 2)`` at the finger-plane position ``(2,)``."""
         if self.function is not None:
             return self.function(position)
-        return planar_sector_constraints(
+        values, gradients = planar_sector_constraints(
             position, self.center, self.half_angle, self.d_min, self.d_max, self.angle_variant
         )
+        assert gradients is not None  # asked for
+        return values, gradients
 
 
 @dataclass(frozen=True)
@@ -117,9 +119,11 @@ class FingertipCone:
         """Values ``(3,)`` and gradients ``(3, 3)`` at the hand-frame position ``(3,)``."""
         if self.function is not None:
             return self.function(position)
-        return cone_sector_constraints(
+        values, gradients = cone_sector_constraints(
             position, self.direction, self.half_angle, self.d_min, self.d_max
         )
+        assert gradients is not None  # asked for
+        return values, gradients
 
 
 def safety_offsets(tip: FingertipSector | FingertipCone, fraction: float) -> FloatArray:
@@ -133,8 +137,10 @@ def safety_offsets(tip: FingertipSector | FingertipCone, fraction: float) -> Flo
     band = fraction * (tip.d_max - tip.d_min)
     angle = fraction * tip.half_angle
     signed = isinstance(tip, FingertipSector) and tip.angle_variant == "signed"
-    return np.array([
-        band * (2.0 * tip.d_max - band),
-        band * (2.0 * tip.d_min + band),
-        angle if signed else angle * (2.0 * tip.half_angle - angle),
-    ])
+    return np.array(
+        [
+            band * (2.0 * tip.d_max - band),
+            band * (2.0 * tip.d_min + band),
+            angle if signed else angle * (2.0 * tip.half_angle - angle),
+        ]
+    )

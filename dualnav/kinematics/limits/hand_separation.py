@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.limits.limit import BarrierLimit
+from dualnav.kinematics.tracking import TrackedFrames
 
 FloatArray = NDArray[np.float64]
 
@@ -48,23 +49,32 @@ class HandSeparation(BarrierLimit):
             raise InvalidParameter(f"margin_fraction = {margin_fraction!r}: expected >= 0")
         self.offsets = np.array([((1.0 + margin_fraction) ** 2 - 1.0) * self.distance**2])
         self._names = (f"{self.name}: {first_frame} - {second_frame}",)
+        self._frames = TrackedFrames([first_frame, second_frame])
 
     def margin_names(self) -> tuple[str, ...]:
         """One name: the hand pair."""
         return self._names
 
+    def _offset(self, configuration: Configuration) -> FloatArray:
+        rows = self._frames.rows(configuration)  # first: tracking new frames reallocates
+        positions = configuration.tracked_positions()[rows]
+        return positions[0] - positions[1]
+
     def compute_margins(self, configuration: Configuration) -> FloatArray:
         r"""``[\|p_1 - p_2\|^2 - d_{sep}^2]`` [m^2], shape ``(1,)``."""
-        offset = configuration.get_frame_position(
-            self.first_frame
-        ) - configuration.get_frame_position(self.second_frame)
+        offset = self._offset(configuration)
         return np.array([offset @ offset - self.distance**2])
 
     def compute_margin_jacobian(self, configuration: Configuration) -> FloatArray:
         """Gradient of the margin, shape ``(1, nv)``."""
-        offset = configuration.get_frame_position(
-            self.first_frame
-        ) - configuration.get_frame_position(self.second_frame)
-        first = configuration.get_frame_jacobian(self.first_frame)[:3]
-        second = configuration.get_frame_jacobian(self.second_frame)[:3]
-        return (2.0 * offset @ (first - second))[None, :]
+        return self.compute_margins_and_jacobian(configuration)[1]
+
+    def compute_margins_and_jacobian(
+        self, configuration: Configuration
+    ) -> tuple[FloatArray, FloatArray]:
+        """The margin and its gradient from one reading of the two hands."""
+        offset = self._offset(configuration)
+        first, second = self.first_frame, self.second_frame
+        linear = configuration.frame_jacobian(first)[:3] - configuration.frame_jacobian(second)[:3]
+        gradient = (offset + offset) @ linear
+        return np.array([offset @ offset - self.distance**2]), gradient[None, :]

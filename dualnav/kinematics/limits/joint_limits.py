@@ -47,6 +47,7 @@ class JointLimits(Limit):
 
     name = "joint_limits"
     hard = True
+    exact_bounds = True  # see "Exact after integration" above
 
     def __init__(
         self,
@@ -57,8 +58,10 @@ class JointLimits(Limit):
         if not (np.isfinite(position_gain) and 0.0 < position_gain <= 1.0):
             raise InvalidParameter(f"position_gain = {position_gain!r}: expected a value in (0, 1]")
         self.position_gain = float(position_gain)
-        vmax = np.array(model.velocityLimit, dtype=float) if velocity_limit is None else (
-            np.broadcast_to(np.asarray(velocity_limit, dtype=float), (model.nv,)).copy()
+        vmax = (
+            np.array(model.velocityLimit, dtype=float)
+            if velocity_limit is None
+            else (np.broadcast_to(np.asarray(velocity_limit, dtype=float), (model.nv,)).copy())
         )
         if vmax.shape != (model.nv,) or np.any(np.isnan(vmax)):
             raise InvalidParameter(f"velocity_limit {velocity_limit!r}: expected (nv,) numbers")
@@ -84,6 +87,15 @@ class JointLimits(Limit):
         self.lower = np.where(self.has_lower, lower, -np.inf)
         self.upper = np.where(self.has_upper, upper, np.inf)
         self.joint_names = tuple(names)
+        # lower then upper bounds, computed together
+        count = self.idx_q.size
+        self._idx_q2 = np.concatenate([self.idx_q, self.idx_q])
+        self._limits = np.concatenate([self.lower, self.upper])
+        # the same with 0 for the absent ones, whose +-inf bounds never count as crossed:
+        # no inf - inf (NaN) in the check
+        self._finite_limits = np.where(np.isfinite(self._limits), self._limits, 0.0)
+        self._inward = np.concatenate([np.ones(count), -np.ones(count)])
+        self._vmax2 = np.concatenate([vmax[self.idx_v], vmax[self.idx_v]])
         self._margin_names = tuple(
             [f"{self.name}: {n} lower" for n in names] + [f"{self.name}: {n} upper" for n in names]
         )
@@ -91,27 +103,25 @@ class JointLimits(Limit):
     def compute_qp_bounds(
         self, configuration: Configuration, dt: float
     ) -> tuple[FloatArray, FloatArray]:
-        """Bounds ``(lb, ub)`` on ``qdot``, each ``(nv,)``, exact after integration."""
-        lb = -self.velocity_limit.copy()
+        """Bounds ``(lb, ub)`` on ``qdot``, each ``(nv,)``, exact after integration.
+
+        Lower and upper position bounds are computed together, ``(2 n,)``. Clamping them to
+        ``[-qdot_max, qdot_max]`` gives both rules of the module docstring: inside the
+        limits the tighter bound wins, beyond a limit both bounds sit at the velocity limit
+        pointing back. Only the position bounds that survive the clamp are tightened.
+        """
+        lb = -self.velocity_limit
         ub = self.velocity_limit.copy()
         if self.idx_q.size == 0:
             return lb, ub
-        q = configuration.q[self.idx_q]
-        with np.errstate(invalid="ignore"):
-            low = np.where(self.has_lower, self.position_gain * (self.lower - q) / dt, -np.inf)
-            high = np.where(self.has_upper, self.position_gain * (self.upper - q) / dt, np.inf)
-        low = _tighten(q, low, dt, self.lower, self.has_lower, sign=+1.0)
-        high = _tighten(q, high, dt, self.upper, self.has_upper, sign=-1.0)
-        vel_lb, vel_ub = lb[self.idx_v], ub[self.idx_v]
-        sub_lb = np.maximum(vel_lb, low)
-        sub_ub = np.minimum(vel_ub, high)
-        # Outside a limit by more than one velocity step: move back at the velocity limit.
-        above = high < vel_lb
-        below = low > vel_ub
-        sub_lb[above], sub_ub[above] = vel_lb[above], vel_lb[above]
-        sub_lb[below], sub_ub[below] = vel_ub[below], vel_ub[below]
-        lb[self.idx_v] = sub_lb
-        ub[self.idx_v] = sub_ub
+        q = configuration.q[self._idx_q2]
+        # an absent limit is +-inf: its bound stays +-inf and is never "crossed"
+        bound = (self.position_gain / dt) * (self._limits - q)
+        bound = _tighten(q, bound, dt, self._finite_limits, self._inward, self._vmax2)
+        clamped = np.minimum(np.maximum(bound, -self._vmax2), self._vmax2)
+        count = self.idx_v.size
+        lb[self.idx_v] = clamped[:count]
+        ub[self.idx_v] = clamped[count:]
         return lb, ub
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:
@@ -125,19 +135,26 @@ class JointLimits(Limit):
 
 
 def _tighten(
-    q: FloatArray, bound: FloatArray, dt: float, limit: FloatArray, active: FloatArray,
-    sign: float,
+    q: FloatArray,
+    bound: FloatArray,
+    dt: float,
+    limit: FloatArray,
+    inward: FloatArray,
+    vmax: FloatArray,
 ) -> FloatArray:
     """Move ``bound`` inward until ``fl(q + fl(bound*dt))`` is on the right side of ``limit``.
 
-    ``sign = -1`` for an upper limit (need ``q + bound*dt <= limit``), ``+1`` for a lower one.
+    ``inward`` is ``+1`` for a lower limit (need ``q + bound*dt >= limit``) and ``-1`` for an
+    upper one. Bounds beyond the velocity limit ``vmax`` (the clamp replaces them) are left as
+    they are, and so are infinite ones (``+-inf`` never exceeds ``vmax`` in the inward
+    direction), whose ``limit`` is given as 0.
     """
-    bound = bound.copy()
     for attempt in range(60):
-        reached = q + bound * dt
-        crossed = active & ((reached > limit) if sign < 0 else (reached < limit))
-        if not np.any(crossed):
+        crossed = ((q + bound * dt - limit) * inward < 0.0) & (bound * inward > -vmax)
+        if not crossed.any():
             return bound
+        if attempt == 0:
+            bound = bound.copy()
         step = np.spacing(np.maximum(np.abs(limit[crossed]), np.abs(q[crossed]))) / dt
-        bound[crossed] += sign * step * 2.0**attempt
+        bound[crossed] += inward[crossed] * step * 2.0**attempt
     return bound

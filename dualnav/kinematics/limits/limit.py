@@ -45,10 +45,14 @@ class Limit(ABC):
     Attributes:
         name: a short name used in reports (``"joint_limits"``, ``"fingers"``).
         hard: ``True`` when the limit is kept exactly even in the slack-relaxed problem.
+        exact_bounds: ``True`` when any velocity inside this limit's bounds (and any
+            scaled-down copy of it) keeps its margins acceptable after integration, so the
+            safety step of :func:`~dualnav.kinematics.solve_ik` need not check them.
     """
 
     name: str = "limit"
     hard: bool = False
+    exact_bounds: bool = False
 
     def compute_qp_bounds(
         self, configuration: Configuration, dt: float
@@ -122,12 +126,12 @@ class BarrierLimit(Limit):
         values, gradients = self.compute_margins_and_jacobian(configuration)
         if values.size == 0:
             return None
-        norms = np.linalg.norm(gradients, axis=1)
+        norms = np.sqrt(np.einsum("ij,ij->i", gradients, gradients))
         vacuous = norms < MIN_GRADIENT_NORM
-        scale = 1.0 / np.where(vacuous, 1.0, norms)
-        G = -gradients * scale[:, None]
-        h = self.alpha * (values - self.offsets) / dt * scale
-        if np.any(vacuous):
-            G[vacuous] = 0.0
-            h[vacuous] = np.maximum(h[vacuous], 0.0)
-        return G, h
+        if vacuous.any():
+            scale = np.where(vacuous, 0.0, 1.0 / np.where(vacuous, 1.0, norms))
+            h = (self.alpha / dt) * (values - self.offsets)
+            h = np.where(vacuous, np.maximum(h, 0.0), h * scale)
+            return gradients * -scale[:, None], h
+        scale = 1.0 / norms
+        return gradients * -scale[:, None], ((self.alpha / dt) * (values - self.offsets)) * scale

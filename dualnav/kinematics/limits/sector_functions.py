@@ -57,7 +57,8 @@ def planar_sector_constraints(
     d_min: FloatArray | float,
     d_max: FloatArray | float,
     angle_variant: str = "abs",
-) -> tuple[FloatArray, FloatArray]:
+    gradient: bool = True,
+) -> tuple[FloatArray, FloatArray | None]:
     r"""``(c, \nabla c)`` of a planar sector: shapes ``(3,)`` and ``(3, 2)`` (or batched).
 
     Args:
@@ -69,26 +70,27 @@ def planar_sector_constraints(
         d_max: maximum distance [m].
         angle_variant: ``"abs"`` (two-sided, ``d_\theta^2-\theta^2``) or ``"signed"``
             (one-sided, ``d_\theta-\theta``).
+        gradient: ``False`` skips the gradients (returned as ``None``).
     """
     position = np.asarray(position, dtype=float)
     x, y = position[..., 0], position[..., 1]
     rho2 = x * x + y * y
     theta = wrap_angle(np.arctan2(y, x) - center)
-    defined = rho2 > MIN_RHO_SQUARED
-    inverse = np.where(defined, 1.0 / np.where(defined, rho2, 1.0), 0.0)
-    grad_theta = np.stack([-y * inverse, x * inverse], axis=-1)
+    signed = angle_variant == "signed"
     values = np.empty(position.shape[:-1] + (3,))
-    gradients = np.empty(position.shape[:-1] + (3, 2))
     values[..., 0] = np.square(d_max) - rho2
-    gradients[..., 0, :] = -2.0 * position
     values[..., 1] = rho2 - np.square(d_min)
-    gradients[..., 1, :] = 2.0 * position
-    if angle_variant == "signed":
-        values[..., 2] = half_angle - theta
-        gradients[..., 2, :] = -grad_theta
-    else:
-        values[..., 2] = np.square(half_angle) - theta * theta
-        gradients[..., 2, :] = -2.0 * theta[..., None] * grad_theta
+    values[..., 2] = half_angle - theta if signed else np.square(half_angle) - theta * theta
+    if not gradient:
+        return values, None
+    # grad theta = [-y, x] / rho^2, set to 0 where the bearing is undefined
+    defined = rho2 > MIN_RHO_SQUARED
+    factor = (-1.0 if signed else -2.0 * theta) * defined / np.maximum(rho2, MIN_RHO_SQUARED)
+    gradients = np.empty(position.shape[:-1] + (3, 2))
+    gradients[..., 1, :] = position + position
+    gradients[..., 0, :] = -gradients[..., 1, :]
+    gradients[..., 2, 0] = -factor * y
+    gradients[..., 2, 1] = factor * x
     return values, gradients
 
 
@@ -98,7 +100,8 @@ def cone_sector_constraints(
     half_angle: FloatArray | float,
     d_min: FloatArray | float,
     d_max: FloatArray | float,
-) -> tuple[FloatArray, FloatArray]:
+    gradient: bool = True,
+) -> tuple[FloatArray, FloatArray | None]:
     r"""``(c, \nabla c)`` of a 3-D cone sector: shapes ``(3,)`` and ``(3, 3)`` (or batched, §D.4).
 
     Args:
@@ -107,31 +110,49 @@ def cone_sector_constraints(
         half_angle: cone half angle ``d_\theta`` [rad].
         d_min: minimum distance [m].
         d_max: maximum distance [m].
+        gradient: ``False`` skips the gradients (returned as ``None``).
+    """
+    return cone_constraints_squared(
+        position, direction, np.square(half_angle), np.square(d_min), np.square(d_max), gradient
+    )
+
+
+def cone_constraints_squared(
+    position: FloatArray,
+    direction: FloatArray,
+    half_angle2: FloatArray | float,
+    d_min2: FloatArray | float,
+    d_max2: FloatArray | float,
+    gradient: bool = True,
+) -> tuple[FloatArray, FloatArray | None]:
+    r""":func:`cone_sector_constraints` from the squared sizes ``d_\theta^2``, ``d_{\min}^2``, ...
+
+    ``d_{\max}^2`` too: the batched limits square them once.
+
+    With ``a = r\cdot n``: ``s^2 = \rho^2 - a^2`` (clamped at 0; near the axis this loses
+    ``s`` to rounding where ``\theta^2`` is below ``10^{-15}`` anyway) and the bracket of
+    the module docstring is ``a\,r_\perp - s^2 n = a\,r - \rho^2 n``.
     """
     r = np.asarray(position, dtype=float)
     n = np.asarray(direction, dtype=float)
-    rho2 = np.sum(r * r, axis=-1)
-    along = np.sum(r * n, axis=-1)
-    perp = r - along[..., None] * n
-    r0, r1, r2 = r[..., 0], r[..., 1], r[..., 2]
-    n0, n1, n2 = n[..., 0], n[..., 1], n[..., 2]
-    s = np.sqrt(np.square(r1 * n2 - r2 * n1) + np.square(r2 * n0 - r0 * n2)
-                + np.square(r0 * n1 - r1 * n0))  # |r x n|, accurate near the axis
-    theta = np.arctan2(s, along)
-    small = theta < 1e-4
-    theta_over_sin = np.where(
-        small, 1.0 + theta * theta / 6.0, theta / np.maximum(np.sin(theta), 1e-300)
-    )
-    defined = rho2 > MIN_RHO_SQUARED
-    safe_rho2 = np.where(defined, rho2, 1.0)
-    ratio = np.where(defined, theta_over_sin / np.sqrt(safe_rho2), 0.0)  # = theta / s
+    rho2 = (r * r).sum(axis=-1)  # the method: np.sum's dispatch costs more than the sum
+    along = (r * n).sum(axis=-1)
+    theta = np.arctan2(np.sqrt(np.maximum(rho2 - along * along, 0.0)), along)
     values = np.empty(r.shape[:-1] + (3,))
+    np.subtract(d_max2, rho2, out=values[..., 0])
+    np.subtract(rho2, d_min2, out=values[..., 1])
+    np.subtract(half_angle2, theta * theta, out=values[..., 2])
+    if not gradient:
+        return values, None
+    # theta / s = (theta / sin theta) / rho; the bracket vanishes where s = 0, so the guard
+    # on sin only has to keep the ratio finite there
+    safe_rho2 = np.maximum(rho2, MIN_RHO_SQUARED)
+    scale = (theta / np.maximum(np.sin(theta), 1e-300)) * (
+        (-2.0 * (rho2 > MIN_RHO_SQUARED)) / (safe_rho2 * np.sqrt(safe_rho2))
+    )
     gradients = np.empty(r.shape[:-1] + (3, 3))
-    values[..., 0] = np.square(d_max) - rho2
-    gradients[..., 0, :] = -2.0 * r
-    values[..., 1] = rho2 - np.square(d_min)
-    gradients[..., 1, :] = 2.0 * r
-    values[..., 2] = np.square(half_angle) - theta * theta
-    scale = -2.0 * ratio / safe_rho2
-    gradients[..., 2, :] = scale[..., None] * (along[..., None] * perp - (s * s)[..., None] * n)
+    np.add(r, r, out=gradients[..., 1, :])
+    np.negative(gradients[..., 1, :], out=gradients[..., 0, :])
+    bracket = along[..., None] * r - rho2[..., None] * n
+    np.multiply(scale[..., None], bracket, out=gradients[..., 2, :])
     return values, gradients

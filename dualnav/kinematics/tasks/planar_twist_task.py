@@ -10,24 +10,20 @@ with ``\theta`` measured at the current configuration.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.kinematics.agent_states import (
-    Plane,
-    hand_state,
-    hand_state_jacobian,
-    plane_axes,
-    unit_vector,
-)
+from dualnav.kinematics.agent_states import Plane, hand_state_rows, plane_axes, unit_vector
 from dualnav.kinematics.configuration import Configuration, Frame
-from dualnav.kinematics.tasks.task import Task
+from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask
 
 FloatArray = NDArray[np.float64]
 
 
-class PlanarTwistTask(Task):
+class PlanarTwistTask(HandFrameTask):
     r"""Track a planar velocity ``[\dot x, \dot y, \dot\theta]`` of a hand in the work plane.
 
     A pure velocity task: it holds no position reference, so its error is zero and only the
@@ -72,16 +68,19 @@ class PlanarTwistTask(Task):
 
     def compute_value(self, configuration: Configuration) -> FloatArray:
         r"""The measured state ``[x, y, \theta]`` whose rate the rows are, shape ``(3,)``."""
-        return hand_state(configuration, self.hand_frame, self.heading_axis, self.plane)
-
-    def compute_jacobian(self, configuration: Configuration) -> FloatArray:
-        """Rows ``e_x^T J^v``, ``e_y^T J^v`` and the heading row of §D.1, shape ``(3, nv)``."""
-        return hand_state_jacobian(configuration, self.hand_frame, self.heading_axis, self.plane)
+        return hand_state_rows(configuration, self.hand_frame, self.heading_axis, self.plane)[0]
 
     def compute_target_velocity(self, configuration: Configuration) -> FloatArray:
         r"""``[u\cos\theta, u\sin\theta, \omega]`` at the measured ``\theta``."""
+        return self.compute_frame_rows(configuration)[1]
+
+    def compute_frame_rows(
+        self, configuration: Configuration
+    ) -> tuple[list[list[float]], FloatArray]:
+        """The twist map of :func:`~dualnav.kinematics.hand_state_jacobian` and the target."""
+        state, rows = hand_state_rows(configuration, self.hand_frame, self.heading_axis, self.plane)
         if self._command is None:
-            return self._feedforward.copy()
+            return rows, self._feedforward.copy()
         u, omega = self._command
-        theta = self.compute_value(configuration)[2]
-        return np.array([u * np.cos(theta), u * np.sin(theta), omega])
+        theta = float(state[2])
+        return rows, np.array([u * math.cos(theta), u * math.sin(theta), omega])

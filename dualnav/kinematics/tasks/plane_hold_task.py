@@ -14,19 +14,18 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.agent_states import (
     Plane,
-    out_of_plane_jacobian,
-    out_of_plane_state,
+    out_of_plane_rows,
     plane_axes,
     plane_normal_in_hand,
     unit_vector,
 )
 from dualnav.kinematics.configuration import Configuration, Frame
-from dualnav.kinematics.tasks.task import Task
+from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask
 
 FloatArray = NDArray[np.float64]
 
 
-class PlaneHoldTask(Task):
+class PlaneHoldTask(HandFrameTask):
     r"""Keep a hand's height and tilt at reference values.
 
     Args:
@@ -70,7 +69,7 @@ class PlaneHoldTask(Task):
 
     def compute_value(self, configuration: Configuration) -> FloatArray:
         r"""The measured ``[z, \tau_x, \tau_y]``, shape ``(3,)``."""
-        return out_of_plane_state(configuration, self.hand_frame, self.plane, self.normal_in_hand)
+        return out_of_plane_rows(configuration, self.hand_frame, self.plane, self.normal_in_hand)[0]
 
     def compute_error(self, configuration: Configuration) -> FloatArray:
         r"""``[z - z_{ref}, \tau_x, \tau_y]`` [m, rad, rad], shape ``(3,)``."""
@@ -78,8 +77,12 @@ class PlaneHoldTask(Task):
         value[0] -= self.height
         return value
 
-    def compute_jacobian(self, configuration: Configuration) -> FloatArray:
-        """Jacobian of the height and tilt, shape ``(3, nv)``."""
-        return out_of_plane_jacobian(
+    def compute_frame_rows(
+        self, configuration: Configuration
+    ) -> tuple[list[list[float]], FloatArray]:
+        r"""The map of :func:`~dualnav.kinematics.out_of_plane_jacobian`; ``v^{ff} - K e``."""
+        value, rows = out_of_plane_rows(
             configuration, self.hand_frame, self.plane, self.normal_in_hand
         )
+        value[0] -= self.height
+        return rows, self._feedforward - self.gain * value

@@ -38,6 +38,7 @@ class PostureTask(Task):
         self.reference = reference.copy()
         self._cost_input = cost
         self._identity: bool | None = None
+        self._eye: FloatArray | None = None  # the Jacobian of Euclidean models, read-only
         super().__init__(1, 0.0, gain=gain)  # dimension fixed on first use (needs nv)
 
     def _bind(self, configuration: Configuration) -> None:
@@ -50,6 +51,8 @@ class PostureTask(Task):
             Task.__init__(self, model.nv, self._cost_input, gain=self.gain)
             self.reference = pin.normalize(model, self.reference)  # unit quaternions
             self._identity = all(joint.nq == joint.nv for joint in model.joints)
+            self._eye = np.eye(model.nv)
+            self._eye.flags.writeable = False
 
     def compute_error(self, configuration: Configuration) -> FloatArray:
         r"""``q \ominus q_{ref}``, shape ``(nv,)``."""
@@ -57,8 +60,9 @@ class PostureTask(Task):
         return pin.difference(configuration.model, self.reference, configuration.q)
 
     def compute_jacobian(self, configuration: Configuration) -> FloatArray:
-        """``d(q - q_ref)/dq`` in the tangent space, shape ``(nv, nv)``."""
+        """``d(q - q_ref)/dq`` in the tangent space, shape ``(nv, nv)`` (read-only)."""
         self._bind(configuration)
         if self._identity:
-            return np.eye(configuration.nv)
+            assert self._eye is not None  # set with _identity
+            return self._eye
         return pin.dDifference(configuration.model, self.reference, configuration.q, pin.ARG1)

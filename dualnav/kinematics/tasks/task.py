@@ -9,12 +9,17 @@ a feed-forward velocity ``v^{ff}`` (the navigation law's command: ``u\cos\theta`
 end effector, ``u_{j0}`` for a fingertip; zero for a pure regulation task) plus a proportional
 correction of the task error ``e_t`` with gain ``K_t`` [1/s] (zero for tasks without a
 position reference). Subclasses supply :meth:`Task.compute_error` and
-:meth:`Task.compute_jacobian`; this class turns them into the quadratic cost.
+:meth:`Task.compute_jacobian`; this class turns them into the quadratic cost. The QP of
+:func:`~dualnav.kinematics.solve_ik` reads consecutive tasks of one kind as a
+:class:`TaskGroup` (:meth:`Task.make_group`): by default each task's
+:meth:`Task.compute_rows` (Jacobian and target at once, overridden when both share work) in
+turn; a kind whose tasks batch well (fingertips) returns a group evaluating them at once.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +30,9 @@ from dualnav.kinematics.configuration import Configuration
 FloatArray = NDArray[np.float64]
 
 
-def _as_weights(cost: float | FloatArray, dimension: int, what: str) -> FloatArray:
+def _as_weights(
+    cost: float | FloatArray | Sequence[float], dimension: int, what: str
+) -> FloatArray:
     weights = np.asarray(cost, dtype=float)
     if weights.ndim == 0:
         weights = np.full(dimension, float(weights))
@@ -45,7 +52,9 @@ class Task(ABC):
         gain: proportional gain ``K`` on the task error [1/s], >= 0.
     """
 
-    def __init__(self, dimension: int, cost: float | FloatArray, gain: float = 1.0) -> None:
+    def __init__(
+        self, dimension: int, cost: float | FloatArray | Sequence[float], gain: float = 1.0
+    ) -> None:
         self.dimension = int(dimension)
         self.cost = _as_weights(cost, self.dimension, f"{type(self).__name__} cost")
         if not (np.isfinite(gain) and gain >= 0.0):
@@ -69,16 +78,20 @@ class Task(ABC):
     def set_feedforward(self, velocity: FloatArray) -> None:
         """Set the feed-forward target rate ``v^{ff}``, shape ``(k,)`` [row unit / s]."""
         velocity = np.asarray(velocity, dtype=float)
-        if velocity.shape != (self.dimension,) or not np.all(np.isfinite(velocity)):
+        if velocity.shape != (self.dimension,) or not np.isfinite(velocity).all():
             raise InvalidParameter(
                 f"{type(self).__name__} target velocity {velocity!r}: expected "
                 f"{self.dimension} finite numbers"
             )
-        self._feedforward = velocity.copy()
+        self._feedforward[...] = velocity  # in place: no new array per tick
 
     def compute_target_velocity(self, configuration: Configuration) -> FloatArray:
         r"""Target rate ``v^* = v^{ff} - K e(q)``, shape ``(k,)``."""
         return self._feedforward - self.gain * self.compute_error(configuration)
+
+    def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
+        r"""``(J, v^*)``: the Jacobian ``(k, nv)`` and the target rate ``(k,)`` at once."""
+        return self.compute_jacobian(configuration), self.compute_target_velocity(configuration)
 
     def compute_qp_objective(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         r"""Cost terms ``(H, c)`` with ``\tfrac12\dot q^T H\dot q + c^T\dot q``.
@@ -86,10 +99,49 @@ class Task(ABC):
         ``H = J^T W J``, ``c = -J^T W v^*`` (``W = diag(w)``): up to a constant, half of
         ``w\,\|J\dot q - v^*\|^2``. Shapes ``(nv, nv)`` and ``(nv,)``.
         """
-        jacobian = self.compute_jacobian(configuration)
-        target = self.compute_target_velocity(configuration)
+        jacobian, target = self.compute_rows(configuration)
         weighted = jacobian.T * self.cost
         return weighted @ jacobian, -weighted @ target
 
+    @classmethod
+    def make_group(cls, tasks: Sequence[Task]) -> TaskGroup:
+        """A group evaluating consecutive ``tasks`` (all of them sharing this method).
+
+        The QP groups consecutive tasks whose classes share one ``make_group``.
+        """
+        return TaskGroup(tasks)
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}(dimension={self.dimension}, gain={self.gain})"
+
+
+class TaskGroup:
+    """Consecutive tasks of one kind, evaluated together by the QP.
+
+    This default evaluates them one after the other; :meth:`Task.make_group` of a kind
+    returns a subclass when its tasks are cheaper evaluated at once.
+
+    Args:
+        tasks: the tasks, in their order in the QP.
+    """
+
+    def __init__(self, tasks: Sequence[Task]) -> None:
+        self.tasks = tuple(tasks)
+
+    def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
+        r"""The stacked Jacobians ``(\sum k, nv)`` and targets ``(\sum k,)`` of the tasks."""
+        if len(self.tasks) == 1:
+            return self.tasks[0].compute_rows(configuration)
+        rows = [task.compute_rows(configuration) for task in self.tasks]
+        return np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
+
+    def weights(self) -> FloatArray:
+        r"""The stacked row weights, shape ``(\sum k,)`` (read at every tick)."""
+        if len(self.tasks) == 1:
+            return self.tasks[0].cost
+        return np.concatenate([task.cost for task in self.tasks])
+
+
+def make_group(tasks: Sequence[Task]) -> TaskGroup:
+    """The group of consecutive tasks of one kind (see :meth:`Task.make_group`)."""
+    return type(tasks[0]).make_group(tasks)

@@ -1,0 +1,182 @@
+r"""The QP of a fixed list of tasks and limits, assembled in place every tick (EQUATIONS.md §D.3).
+
+.. math::
+    P = A^T W A + \mu I,\qquad c = -A^T W b,\qquad
+    A = \begin{bmatrix}J_1\\ \vdots\\ J_T\end{bmatrix},\quad
+    b = \begin{bmatrix}v^*_1\\ \vdots\\ v^*_T\end{bmatrix},\quad
+    W = \operatorname{diag}(w_1, \dots, w_T),
+
+the cost :math:`\sum_t w_t\|J_t\dot q - v^*_t\|^2 + \mu\|\dot q\|^2` halved (qpsolvers'
+``\tfrac12 x^T P x + c^T x``), under the limits' bounds ``lb <= qdot <= ub`` (the tightest of
+all) and their stacked rows ``G qdot <= h``.
+
+An :class:`IKProblem` is built once for a list of tasks and limits (the controller passes
+the same objects every tick): consecutive tasks of one kind are grouped (a
+:class:`~dualnav.kinematics.tasks.TaskGroup` evaluates them at once), and the row layout and
+the names of bounds and rows are fixed then; :meth:`IKProblem.assemble` only computes
+values: one concatenation per array, two matrix products for the cost. When a
+task or limit returns a different number of rows, the layout is rebuilt and
+:attr:`IKProblem.structure` changes, which tells persistent solvers to set up again.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dualnav.errors import InvalidParameter
+from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.limits.limit import Limit
+from dualnav.kinematics.tasks.task import Task, TaskGroup
+
+FloatArray = NDArray[np.float64]
+_STRUCTURES = itertools.count()
+
+
+def _consecutive(tasks: tuple[Task, ...]) -> list[tuple[tuple[Any, Task], list[Task]]]:
+    """Runs of consecutive tasks sharing one ``make_group`` (keyed by it and the first task)."""
+    runs: list[tuple[tuple[Any, Task], list[Task]]] = []
+    for task in tasks:
+        # the function behind the classmethod: shared by subclasses that do not override it
+        key = getattr(type(task).make_group, "__func__", type(task).make_group)
+        if runs and runs[-1][0][0] == key:
+            runs[-1][1].append(task)
+        else:
+            runs.append(((key, task), [task]))
+    return runs
+
+
+class IKProblem:
+    """The QP of one list of tasks and limits, its arrays reused tick after tick.
+
+    Args:
+        tasks: the cost terms.
+        limits: bounds and inequality rows.
+
+    Attributes:
+        P: ``(nv, nv)``; c: ``(nv,)``; G: ``(m, nv)``; h: ``(m,)``; lb, ub: ``(nv,)``
+            (``-inf`` / ``inf`` where no limit bounds a joint). Overwritten or replaced by
+            every :meth:`assemble`: copy them to keep values.
+        names: a name per bound (``nv`` lower, ``nv`` upper), then per row.
+        hard_rows: ``(m,)``, rows kept exactly in the slack-relaxed problem.
+        structure: a number that changes whenever the dimensions do.
+    """
+
+    def __init__(self, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
+        self.tasks = tuple(tasks)
+        self.limits = tuple(limits)
+        self.groups: tuple[TaskGroup, ...] = tuple(
+            type(first).make_group(list(group)) for (_, first), group in _consecutive(self.tasks)
+        )
+        self.structure = -1
+        self._task_sizes: tuple[int, ...] = ()
+        self._row_sizes: tuple[int, ...] = ()
+        self._damping: tuple[float, FloatArray] = (np.nan, np.zeros(0))
+
+    def _layout(self, configuration: Configuration, task_rows: list, limit_rows: list) -> None:
+        """Allocate the arrays for these row counts and name the bounds and rows."""
+        nv = configuration.nv
+        self._task_sizes = tuple(jacobian.shape[0] for jacobian, _ in task_rows)
+        self._row_sizes = tuple(0 if rows is None else rows[1].size for rows in limit_rows)
+        self.G = np.zeros((sum(self._row_sizes), nv))
+        self.h = np.zeros(self.G.shape[0])
+        self.P = np.zeros((nv, nv))
+        self.c = np.zeros(nv)
+        velocity_names = configuration.velocity_names()
+        names = [f"velocity bound: {name} lower" for name in velocity_names]
+        names += [f"velocity bound: {name} upper" for name in velocity_names]
+        hard: list[bool] = []
+        for limit, size in zip(self.limits, self._row_sizes, strict=True):
+            if size:
+                names.extend(limit.row_names())
+                hard.extend([limit.hard] * size)
+        self.names = tuple(names)
+        self.hard_rows = np.array(hard, dtype=bool)
+        self.structure = next(_STRUCTURES)
+
+    def assemble(self, configuration: Configuration, dt: float, damping: float) -> None:
+        r"""Evaluate every task and limit at ``configuration`` into the arrays.
+
+        Args:
+            configuration: the current configuration (updated).
+            dt: control step [s] (enters the position bounds and the barrier rows).
+            damping: ``\mu``, Tikhonov regularization of ``\dot q``.
+
+        Raises:
+            InvalidParameter: bad ``dt`` or ``damping``.
+        """
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
+        if not (np.isfinite(damping) and damping >= 0.0):
+            raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
+        task_rows = [group.compute_rows(configuration) for group in self.groups]
+        limit_rows = [limit.compute_qp_inequalities(configuration, dt) for limit in self.limits]
+        if (
+            tuple(jacobian.shape[0] for jacobian, _ in task_rows) != self._task_sizes
+            or tuple(0 if r is None else r[1].size for r in limit_rows) != self._row_sizes
+        ):
+            self._layout(configuration, task_rows, limit_rows)
+        if len(task_rows) == 1:
+            A, b = task_rows[0]
+        else:  # one concatenation per array, not a copy per task
+            A = np.concatenate([rows[0] for rows in task_rows] or [np.zeros((0, self.c.size))])
+            b = np.concatenate([rows[1] for rows in task_rows] or [np.zeros(0)])
+        groups = self.groups
+        weights = (
+            groups[0].weights()
+            if len(groups) == 1
+            else np.concatenate([group.weights() for group in groups] or [np.zeros(0)])
+        )
+        weighted = A.T * weights
+        np.add(weighted @ A, self._damping_matrix(configuration.nv, damping), out=self.P)
+        np.negative(weighted @ b, out=self.c)
+        blocks = [rows for rows in limit_rows if rows is not None and rows[1].size]
+        if len(blocks) == 1:
+            self.G, self.h = blocks[0]
+        elif blocks:
+            self.G = np.concatenate([rows[0] for rows in blocks])
+            self.h = np.concatenate([rows[1] for rows in blocks])
+        self.lb, self.ub = self._bounds(configuration, dt)
+
+    def _damping_matrix(self, nv: int, damping: float) -> FloatArray:
+        if self._damping[0] != damping or self._damping[1].shape != (nv, nv):
+            self._damping = (damping, damping * np.eye(nv))
+        return self._damping[1]
+
+    def _bounds(self, configuration: Configuration, dt: float) -> tuple[FloatArray, FloatArray]:
+        lb = ub = None
+        for limit in self.limits:
+            bounds = limit.compute_qp_bounds(configuration, dt)
+            if bounds is not None:
+                lb = bounds[0] if lb is None else np.maximum(lb, bounds[0])
+                ub = bounds[1] if ub is None else np.minimum(ub, bounds[1])
+        if lb is None or ub is None:
+            infinite = np.full(configuration.nv, np.inf)
+            return -infinite, infinite
+        return lb, ub
+
+    def slacks(self, x: FloatArray) -> FloatArray:
+        """``[x - lb, ub - x, h - G x]``: every bound's and row's slack, in :attr:`names` order."""
+        return np.concatenate([x - self.lb, self.ub - x, self.h - self.G @ x])
+
+    def relaxed(self, slack_weight: float) -> tuple[FloatArray, ...]:
+        r"""``(P, c, G, h, lb, ub)`` of the slack-relaxed problem (:mod:`~dualnav.kinematics.qp`).
+
+        The variable is ``[\dot q; s]`` with one slack ``s >= 0`` per soft row.
+        """
+        nv = self.c.size
+        soft = np.flatnonzero(~self.hard_rows)
+        m = soft.size
+        P = np.zeros((nv + m, nv + m))
+        P[:nv, :nv] = self.P
+        P[nv:, nv:] = slack_weight * np.eye(m)
+        G = np.zeros((self.h.size, nv + m))
+        G[:, :nv] = self.G
+        G[soft, nv + np.arange(m)] = -1.0
+        lb = np.concatenate([self.lb, np.zeros(m)])
+        ub = np.concatenate([self.ub, np.full(m, np.inf)])
+        return P, np.concatenate([self.c, np.zeros(m)]), G, self.h.copy(), lb, ub

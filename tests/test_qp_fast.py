@@ -1,0 +1,277 @@
+"""The QP built once and updated in place: batched kinematics, reuse, backends (issue 5)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import qpsolvers
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from test_kinematics import ROBOT_CASES, finger_limits, inline_start  # noqa: E402
+from test_qp import INLINE_CASES, SOLVERS, make_stack  # noqa: E402
+
+from dualnav.kinematics import (  # noqa: E402
+    Configuration,
+    FingerConstraint,
+    FingertipSet,
+    FingertipTask,
+    FingertipTask3D,
+    FingertipTasks,
+    JointLimits,
+    PostureTask,
+    build_ik,
+    fingertip_jacobian,
+    prepare_ik,
+    solve_ik,
+)
+from dualnav.kinematics.qp_backends import QpsolversBackend  # noqa: E402
+
+DT = 0.01
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def random_configurations(model: pin.Model, count: int, seed: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [
+        pin.integrate(model, pin.neutral(model), rng.uniform(-1.0, 1.0, model.nv))
+        for _ in range(count)
+    ]
+
+
+# ----------------------------------------------------------------------------- kinematics
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_tracked_placements_and_frame_jacobians_are_pinocchios(case):
+    model = case.model
+    data = model.createData()
+    configuration = Configuration(model)
+    frames = [f.name for f in model.frames][1:]
+    rows = configuration.track_frames(frames)
+    for q in random_configurations(model, 5, seed=1):
+        configuration.update(q)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        positions, rotations = (
+            configuration.tracked_positions(),
+            configuration.tracked_rotations(rows),
+        )
+        for row, name in zip(rows, frames, strict=True):
+            frame_id = model.getFrameId(name)
+            assert np.array_equal(positions[row], data.oMf[frame_id].translation)
+            assert np.array_equal(rotations[list(rows).index(row)], data.oMf[frame_id].rotation)
+            expected = pin.getFrameJacobian(model, data, frame_id, LWA)
+            assert np.array_equal(configuration.frame_jacobian(name), expected)
+
+
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_batched_fingertip_jacobians_equal_the_frame_by_frame_formula(case):
+    """(J_O - [p_j]x J_w)(S_j - S_H) is the §D.1 formula, also when H is not an ancestor."""
+    model = case.model
+    hands = [hand.frame for hand in case.hands for _ in hand.tips]
+    tips = [tip for hand in case.hands for tip in hand.tips]
+    if len(case.hands) == 2:  # each hand with the other hand's first tip: not its ancestor
+        hands += [case.hands[1].frame, case.hands[0].frame]
+        tips += [case.hands[0].tips[0], case.hands[1].tips[0]]
+    batch = FingertipSet(hands, tips)
+    configuration = Configuration(model)
+    for q in random_configurations(model, 5, seed=2):
+        configuration.update(q)
+        jacobians = batch.jacobians(configuration)
+        for k, (hand, tip) in enumerate(zip(hands, tips, strict=True)):
+            rotation = configuration.get_frame_rotation(hand)
+            offset = configuration.get_frame_position(tip) - configuration.get_frame_position(hand)
+            j_hand = configuration.get_frame_jacobian(hand)
+            j_tip = configuration.get_frame_jacobian(tip)
+            skew = pin.skew(offset)
+            expected = rotation.T @ (j_tip[:3] - j_hand[:3] + skew @ j_hand[3:])
+            assert np.max(np.abs(jacobians[k] - expected)) < 1e-12
+
+
+def test_values_are_cached_per_configuration_state_and_refreshed_by_an_update():
+    case = INLINE_CASES[0]
+    limit = finger_limits(case)
+    first = Configuration(case.model, q=inline_start(case.model))
+    second = Configuration(case.model, q=random_configurations(case.model, 1, seed=3)[0])
+    a = limit.compute_margins(first)
+    b = limit.compute_margins(second)  # evaluated in between: must not replace a's value
+    assert not np.allclose(a, b)
+    assert np.array_equal(limit.compute_margins(first), a)
+    q = first.q.copy()
+    q[case.model.joints[case.model.getJointId("left_f0_j2")].idx_q] += 0.1
+    first.update(q)
+    assert not np.array_equal(limit.compute_margins(first), a)
+    assert np.array_equal(
+        limit.compute_margins(first),
+        FingerConstraint(limit.fingertips, alpha=limit.alpha).compute_margins(
+            Configuration(case.model, q=q)
+        ),
+    )
+
+
+def test_set_margins_are_the_distances_to_the_sector_bounds():
+    case = INLINE_CASES[0]
+    limit = finger_limits(case)
+    configuration = Configuration(case.model, q=inline_start(case.model))
+    margins = limit.compute_set_margins(configuration)
+    positions = limit.compute_positions(configuration)[:, :2]
+    for tip, margin, (x, y) in zip(limit.fingertips, margins, positions, strict=True):
+        rho = np.hypot(x, y)
+        theta = np.angle(np.exp(1j * (np.arctan2(y, x) - tip.center)))
+        assert np.allclose(
+            margin, [tip.d_max - rho, rho - tip.d_min, tip.half_angle - abs(theta)], atol=1e-12
+        )
+
+
+# ----------------------------------------------------------------------------- tasks
+@pytest.mark.parametrize("case", INLINE_CASES, ids=[c.name for c in INLINE_CASES])
+def test_per_finger_tasks_and_one_batched_task_give_the_same_qp(case):
+    q = inline_start(case.model)
+    stack = make_stack(case, q)
+    rng = np.random.default_rng(4)
+    velocities = rng.uniform(-2e-3, 2e-3, (len(stack.tips), 2))
+    for tip, velocity in zip(stack.tips, velocities, strict=True):
+        tip.set_target_velocity(velocity)
+    batched = FingertipTasks(
+        [t.hand_frame for t in stack.tips],
+        [t.tip_frame for t in stack.tips],
+        np.array([t.basis for t in stack.tips]),
+        np.concatenate([t.cost for t in stack.tips]),
+        gain=0.0,
+    )
+    batched.set_target_velocities(np.column_stack([velocities, np.zeros(len(stack.tips))]))
+    tasks_one = stack.twists + stack.holds + [batched]
+    configuration = stack.configuration
+    per_finger = build_ik(configuration, stack.tasks, stack.limits, DT)
+    one = build_ik(configuration, tasks_one, stack.limits, DT)
+    assert np.allclose(per_finger.P, one.P, atol=1e-12) and np.allclose(per_finger.q, one.q)
+    velocity_a = solve_ik(configuration, stack.tasks, stack.limits, DT).velocity
+    velocity_b = solve_ik(configuration, tasks_one, stack.limits, DT).velocity
+    assert np.allclose(velocity_a, velocity_b, atol=1e-9)
+    assert np.allclose(
+        batched.compute_jacobian(configuration),
+        np.vstack([t.compute_jacobian(configuration) for t in stack.tips]),
+    )
+
+
+def test_a_3d_fingertip_task_is_the_relative_fingertip_jacobian():
+    case = next(c for c in ROBOT_CASES if c.name == "inline-3d")
+    configuration = Configuration(case.model, q=inline_start(case.model))
+    task = FingertipTask3D("left_hand", "left_f1_tip", cost=2.0)
+    assert np.array_equal(
+        task.compute_jacobian(configuration),
+        fingertip_jacobian(configuration, "left_hand", "left_f1_tip"),
+    )
+    task.set_feedforward(np.array([1e-3, -2e-3, 3e-3]))
+    assert np.array_equal(task.compute_target_velocity(configuration), [1e-3, -2e-3, 3e-3])
+
+
+def test_a_normal_reference_pulls_only_the_normal_row():
+    case = INLINE_CASES[0]
+    configuration = Configuration(case.model, q=inline_start(case.model))
+    hand = case.hands[0]
+    task = FingertipTask(
+        hand.frame, hand.tips[0], hand.plane_x, hand.plane_y, normal_reference=0.002, gain=3.0
+    )
+    normal = task.compute_value(configuration)[2]
+    assert np.allclose(task.compute_error(configuration), [0.0, 0.0, normal - 0.002])
+    assert np.allclose(
+        task.compute_target_velocity(configuration), [0.0, 0.0, -3.0 * (normal - 0.002)]
+    )
+
+
+# ----------------------------------------------------------------------------- reuse
+def test_the_problem_and_solver_are_built_once_and_reused():
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    configuration = stack.configuration
+    problem, backend = prepare_ik(configuration, stack.tasks, stack.limits)
+    structure = None
+    for _ in range(5):
+        result = solve_ik(configuration, stack.tasks, stack.limits, DT)
+        configuration.update(result.q_next)
+        again, backend_again = prepare_ik(configuration, stack.tasks, stack.limits)
+        assert again is problem and backend_again is backend
+        assert structure in (None, problem.structure)
+        structure = problem.structure
+    other, _ = prepare_ik(configuration, list(stack.tasks), [stack.limits[0]])
+    assert other is not problem  # another list of limits: another problem
+
+
+def test_a_changed_row_count_rebuilds_the_structure_and_still_solves():
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    configuration = stack.configuration
+    limit = stack.limits[1]
+    solve_ik(configuration, stack.tasks, stack.limits, DT)
+    problem, _ = prepare_ik(configuration, stack.tasks, stack.limits)
+    structure, rows = problem.structure, problem.h.size
+    original = limit.compute_qp_inequalities
+    limit.compute_qp_inequalities = lambda c, dt: tuple(a[:3] for a in original(c, dt))
+    limit.row_names = lambda: limit.margin_names()[:3]
+    try:
+        result = solve_ik(configuration, stack.tasks, stack.limits, DT)
+    finally:
+        del limit.compute_qp_inequalities, limit.row_names
+    assert problem.structure != structure and problem.h.size == rows - 9
+    assert result.status == "optimal" and np.all(np.isfinite(result.velocity))
+
+
+def test_build_ik_returns_copies_that_later_ticks_do_not_overwrite():
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    configuration = stack.configuration
+    problem = build_ik(configuration, stack.tasks, stack.limits, DT)
+    P, h = problem.P.copy(), problem.h.copy()
+    stack.twists[0].set_unicycle_command(0.3, 1.0)
+    configuration.update(solve_ik(configuration, stack.tasks, stack.limits, DT).q_next)
+    solve_ik(configuration, stack.tasks, stack.limits, DT)
+    assert np.array_equal(problem.P, P) and np.array_equal(problem.h, h)
+
+
+# ----------------------------------------------------------------------------- backends
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_persistent_backend_agrees_with_qpsolvers_along_a_closed_loop(solver):
+    """Warm starts and in-place updates give the one-shot solution (same options)."""
+    case = INLINE_CASES[0]
+    stack = make_stack(
+        case,
+        inline_start(case.model),
+        posture_reference=inline_start(case.model) + 0.3,
+        posture_cost=1e-2,
+    )
+    configuration = stack.configuration
+    rng = np.random.default_rng(5)
+    problem, backend = prepare_ik(configuration, stack.tasks, stack.limits, solver)
+    reference = QpsolversBackend(solver, backend.options)
+    worst = 0.0
+    for tick in range(30):
+        if tick % 10 == 0:
+            for twist in stack.twists:
+                twist.set_unicycle_command(rng.uniform(-0.3, 0.3), rng.uniform(-1.0, 1.0))
+            for tip in stack.tips:
+                tip.set_target_velocity(rng.normal(size=2) * 0.05)
+        result = solve_ik(configuration, stack.tasks, stack.limits, DT, solver=solver)
+        assert result.status == "optimal"
+        x_ref, reason = reference.solve(
+            problem.P, problem.c, problem.G, problem.h, problem.lb, problem.ub, problem.structure
+        )
+        assert x_ref is not None, reason
+        scale = max(1.0, float(np.max(np.abs(x_ref))))
+        tracked = np.clip(x_ref, problem.lb, problem.ub) * result.info.scale
+        worst = max(worst, float(np.max(np.abs(result.velocity - tracked))) / scale)
+        configuration.update(result.q_next)
+    assert worst <= (1e-6 if solver != "proxqp" else 1e-3)  # proxqp: its eps on the residual
+
+
+def test_an_unknown_solver_lists_the_installed_ones_before_any_work():
+    case = INLINE_CASES[0]
+    configuration = Configuration(case.model, q=inline_start(case.model))
+    with pytest.raises(Exception, match="installed solvers: " + ", ".join(SOLVERS)):
+        prepare_ik(
+            configuration, [PostureTask(configuration.q)], [JointLimits(case.model)], "cplex"
+        )
+    assert set(SOLVERS) == set(qpsolvers.available_solvers)
