@@ -42,6 +42,7 @@ from dualnav.kinematics import (
     PlaneHoldTask,
     PostureTask,
     hand_state,
+    plane_axes,
     solve_ik,
 )
 from dualnav.navigation import (
@@ -153,7 +154,7 @@ class Controller:
         model = self.robot.model
         if q.shape != (model.nq,):
             raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             raise InvalidParameter(
                 f"q contains NaN or infinite values at indices "
                 f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
@@ -438,8 +439,11 @@ class Controller:
         if plane is None:
             plane = self._work_plane(self.robot.description.work_plane)
             self.plane = plane
+        axes = getattr(self, "_plane_axes", None)
+        if axes is None or axes[0] is not plane:
+            axes = self._plane_axes = (plane, plane_axes(plane))  # validated once
         return np.array(
-            [hand_state(configuration, h.frame, h.heading_axis, plane) for h in self.hands]
+            [hand_state(configuration, h.frame, h.heading_axis, axes[1]) for h in self.hands]
         )
 
     def measure_fingers(self, configuration: Configuration) -> np.ndarray:
@@ -464,7 +468,11 @@ class Controller:
             InvalidParameter: ``q`` has the wrong shape or is not finite.
         """
         start = time.perf_counter()
-        q = self._check_q(np.asarray(q, dtype=float))
+        try:
+            q_array = np.asarray(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameter(f"q = {q!r}: expected {self.robot.model.nq} numbers") from exc
+        q = self._check_q(q_array)
         config = self.configuration
         config.update(q)
         reasons: list[str] = []
@@ -515,29 +523,28 @@ class Controller:
         dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
         finger_controls = np.zeros((n_f, dim))
         finger_phi = np.full(n_f, np.nan)
-        finger_margins = np.zeros((n_f, 3))
+        max_speed = self.scenario.finger_max_speed
         for law, idx in self.finger_laws:
             ldim = law.goals.shape[1]
             local = positions[idx, :ldim]
+            gain = -law.params.K
             for j, i in enumerate(idx):
-                m = law.margins(j, local[j])
-                finger_margins[i] = (m.d_max, m.d_min, m.angle)
                 try:
                     value = law.evaluate(j, local)
-                    u = -law.params.K * value.gradient
+                    u = [gain * g for g in value.gradient.tolist()]  # floats: 2-3 numbers
                     finger_phi[i] = value.phi
                 except ConstraintViolation as exc:
                     reasons.append(f"finger {self.fingers[i].label}: {exc}; holding it")
-                    u = np.zeros(ldim)
+                    u = [0.0] * ldim
                 finger_controls[i, :ldim] = u
-                norm = float(np.linalg.norm(u))
-                if norm > self.scenario.finger_max_speed:
-                    u = u * (self.scenario.finger_max_speed / norm)
+                norm = math.sqrt(sum(c * c for c in u))
+                if norm > max_speed:
+                    u = [c * (max_speed / norm) for c in u]
                 task = self.finger_tasks[i]
                 if isinstance(task, FingertipTask3D):
-                    task.set_feedforward(u)
+                    task.set_feedforward(np.array(u))
                 else:
-                    task.set_target_velocity(u)
+                    task.set_target_velocity(np.array(u))
         result = solve_ik(
             config,
             self.tasks,
@@ -545,6 +552,12 @@ class Controller:
             self.dt,
             solver=self.scenario.solver,
             damping=self.scenario.qp["damping"],
+        )
+        # the QP evaluated the constraints at this configuration: read back, no new work
+        finger_margins = (
+            self.finger_constraint.compute_set_margins(config)
+            if self.finger_constraint is not None
+            else np.zeros((0, 3))
         )
         if result.info.reason:
             reasons.append(result.info.reason)
