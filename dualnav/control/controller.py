@@ -133,7 +133,7 @@ class Controller:
         self.q0 = (
             initial_configuration(robot, scenario)
             if q0 is None
-            else self._check_q(np.asarray(q0, dtype=float))
+            else self._check_q(q0)
         )
         self.configuration = Configuration(model, q=self.q0)
         description = robot.description
@@ -150,7 +150,14 @@ class Controller:
             self._rates = [ThetaNhRate() for _ in self.hand_names]
 
     # ------------------------------------------------------------------ set-up
-    def _check_q(self, q: np.ndarray) -> np.ndarray:
+    def _check_q(self, q: Any) -> np.ndarray:
+        """``q`` as a fresh float array of shape ``(nq,)``, finite; else InvalidParameter."""
+        try:
+            q = np.array(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameter(
+                f"q = {q!r}: expected {self.robot.model.nq} numbers [rad or m]"
+            ) from exc
         model = self.robot.model
         if q.shape != (model.nq,):
             raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
@@ -468,11 +475,7 @@ class Controller:
             InvalidParameter: ``q`` has the wrong shape or is not finite.
         """
         start = time.perf_counter()
-        try:
-            q_array = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidParameter(f"q = {q!r}: expected {self.robot.model.nq} numbers") from exc
-        q = self._check_q(q_array)
+        q = self._check_q(q)
         config = self.configuration
         config.update(q)
         reasons: list[str] = []

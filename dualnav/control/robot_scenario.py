@@ -158,11 +158,13 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
     if obstacles and hand_law == "dynamic":
         raise ScenarioError("obstacles: circular obstacles are supported by the 'nonholonomic' "
                             "hand law only, not by 'dynamic'")
+    _check_goals_outside_obstacles(hands, obstacles)
     work_plane = None
     if root.has("work_plane"):
         table = root.table("work_plane")
         work_plane = {k: table.vector(k, 3) for k in ("origin", "x_axis", "y_axis") if table.has(k)}
         table.finish(("origin", "x_axis", "y_axis"))
+        _check_plane_axes(work_plane)
     initial: dict[str, float] = {}
     if root.has("initial"):
         table = root.table("initial")
@@ -191,6 +193,43 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
         obstacles=obstacles, work_plane=work_plane, initial_joints=initial, qp=qp,
         source=text, base_dir=base,
     )
+
+
+def _check_goals_outside_obstacles(
+    hands: dict[str, HandGoal], obstacles: tuple[CircleObstacle, ...]
+) -> None:
+    """A static hand goal strictly inside an obstacle can never be reached (as for §1 files)."""
+    for name, hand in hands.items():
+        if hand.goal is None:
+            continue
+        xy = np.array(hand.goal[:2])
+        for j, obstacle in enumerate(obstacles):
+            depth = -obstacle.clearance(xy)
+            if depth > 1e-12:  # on the boundary is the papers' own case (§A.8)
+                raise ScenarioError(
+                    f"arms.{name}.goal = {list(hand.goal)!r} lies inside obstacles[{j}] (center "
+                    f"{obstacle.center.tolist()}, radius {obstacle.radius:g}) by {depth:.3g} m: "
+                    "expected a goal outside every obstacle"
+                )
+
+
+def _check_plane_axes(work_plane: dict[str, list[float]]) -> None:
+    """The given work-plane axes are non-zero and, if both are given, orthogonal (§D.1)."""
+    units = {}
+    for key in ("x_axis", "y_axis"):
+        if key in work_plane:
+            axis = np.array(work_plane[key])
+            norm = float(np.linalg.norm(axis))
+            if norm < 1e-9:
+                raise ScenarioError(f"work_plane.{key} = {work_plane[key]!r}: expected a "
+                                    "non-zero vector")
+            units[key] = axis / norm
+    if len(units) == 2:
+        dot = float(units["x_axis"] @ units["y_axis"])
+        if abs(dot) > 1e-6:
+            raise ScenarioError(f"work_plane.y_axis = {work_plane['y_axis']!r}: expected an axis "
+                                f"orthogonal to x_axis = {work_plane['x_axis']!r} (the dot product "
+                                f"of the unit vectors is {dot:.3g})")
 
 
 def _check_solver(solver: str) -> None:

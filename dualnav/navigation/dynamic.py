@@ -242,9 +242,9 @@ class DynamicNavigation:
         n = goals.shape[0]
         radii = np.array(radii, dtype=float).reshape(-1)
         if radii.shape != (n,) or not np.all(np.isfinite(radii)) or np.any(radii < 0.0):
-            raise InvalidParameter(f"radii = {radii!r}: expected {n} finite values >= 0 [m]")
+            raise InvalidParameter(f"radii = {radii.tolist()}: expected {n} finite values >= 0 [m]")
         if not np.all(np.isfinite(goals)):
-            raise InvalidParameter(f"goals = {goals!r}: expected finite values")
+            raise InvalidParameter(f"goals = {goals.tolist()}: expected finite values")
         names = [f"agent{m + 1}" for m in range(n)] if names is None else [str(s) for s in names]
         if len(names) != n or len(set(names)) != n:
             raise InvalidParameter(f"names = {names!r}: expected {n} distinct names")
@@ -274,8 +274,14 @@ class DynamicNavigation:
     # -- internals -------------------------------------------------------------------------
 
     def _check_index(self, i: int) -> None:
-        if not 0 <= i < len(self.names):
-            raise InvalidParameter(f"agent index {i!r}: expected 0 <= i < {len(self.names)}")
+        if (
+            isinstance(i, bool)
+            or not isinstance(i, (int, np.integer))
+            or not 0 <= i < len(self.names)
+        ):
+            raise InvalidParameter(
+                f"agent index {i!r}: expected an int with 0 <= i < {len(self.names)}"
+            )
 
     def _positions(self, positions: ArrayLike, width: int) -> list[list[float]]:
         arr = np.asarray(positions, dtype=float)
@@ -283,7 +289,14 @@ class DynamicNavigation:
             raise InvalidParameter(
                 f"states shape {arr.shape}: expected ({len(self.names)}, {width})"
             )
-        return arr.tolist()
+        rows = arr.tolist()
+        for row, name in zip(rows, self.names, strict=True):
+            # A NaN position must not reach the factors, where it would read as a collision.
+            if not (math.isfinite(row[0]) and math.isfinite(row[1])):
+                raise InvalidParameter(
+                    f"position of agent {name} = {row[:2]}: expected 2 finite numbers [m]"
+                )
+        return rows
 
     def _obstacle_terms(
         self, i: int, pos: list[list[float]]
@@ -348,7 +361,9 @@ class DynamicNavigation:
             sx += w * dxm
             sy += w * dym
         r = big_n / p.k
-        return big_n * c, c * (one_minus_w * nx - r * sx), c * (one_minus_w * ny - r * sy), log_b
+        # N c rounds above 1 where N^k >> B; exp((a - L)/k) is accurate there and <= 1 (§0).
+        phi = math.exp((a - big_l) / p.k) if a >= log_b else big_n * c
+        return phi, c * (one_minus_w * nx - r * sx), c * (one_minus_w * ny - r * sy), log_b
 
     def _theta_nh(self, i: int, x: float, y: float, phi_x: float, phi_y: float) -> float:
         xd, yd, theta_d, cd, sd = self._goal[i]

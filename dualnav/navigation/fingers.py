@@ -75,16 +75,23 @@ def log_domain_weights(
     logs = [math.log(b) for b in factors]
     log_b = math.fsum(logs)
     if goal_term <= 0.0:
-        return 0.0, math.exp(-log_b / k), [0.0] * len(logs), log_b
-    kl = k * math.log(goal_term)
+        # B^(-1/k) multiplies grad N = 0 here; capped so that a vanishing B cannot overflow.
+        return 0.0, math.exp(min(-log_b / k, 700.0)), [0.0] * len(logs), log_b
+    log_n = math.log(goal_term)
+    kl = k * log_n
     if kl >= log_b:
         big_l = kl + math.log1p(math.exp(log_b - kl))
     else:
         big_l = log_b + math.log1p(math.exp(kl - log_b))
     c = math.exp(-big_l / k)
-    scale = c * goal_term / k
     base = log_b - big_l
-    return goal_term * c, c * math.exp(base), [scale * math.exp(base - lm) for lm in logs], log_b
+    # w_m as one exponential: (c N / k) and e^(ln B - ln b_m - L) apart under- and overflow
+    # (0 * inf) when a factor is below ~1e-308, e.g. rho^2 with d_min = 0 near the hand.
+    log_scale = log_n - math.log(k) - big_l / k + base
+    # N c rounds above 1 (by an ulp or two) where N^k >> B; there phi = exp((k ln N - L)/k)
+    # is accurate and <= 1 by construction, since L >= k ln N (as in the core, §0).
+    phi = math.exp((kl - big_l) / k) if kl >= log_b else goal_term * c
+    return phi, c * math.exp(base), [math.exp(log_scale - lm) for lm in logs], log_b
 
 
 def _norm2(r: list[float]) -> float:
@@ -132,10 +139,15 @@ class FingerLaw:
             goals_arr = np.array(goals, dtype=float)
         except (TypeError, ValueError) as exc:
             raise InvalidParameter(f"goals = {goals!r}: expected an ({n}, {dim}) array") from exc
-        if goals_arr.shape != (n, dim) or not np.all(np.isfinite(goals_arr)):
+        if goals_arr.shape != (n, dim):
             raise InvalidParameter(
                 f"goals have shape {goals_arr.shape}: expected ({n}, {dim}) finite values [m], "
                 "one row per sector"
+            )
+        if not np.all(np.isfinite(goals_arr)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(goals_arr), axis=1))[0])
+            raise InvalidParameter(
+                f"goals[{bad}] = {goals_arr[bad].tolist()}: expected {dim} finite values [m]"
             )
         names = tuple(str(j) for j in range(n)) if names is None else tuple(names)
         if (

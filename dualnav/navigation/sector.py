@@ -109,12 +109,12 @@ class ConeSector:
             ) from exc
         if direction.shape != (3,) or not np.all(np.isfinite(direction)):
             raise InvalidParameter(
-                f"cone direction = {self.direction!r}: expected 3 finite numbers"
+                f"cone direction = {direction.tolist()}: expected 3 finite numbers"
             )
         norm = float(np.linalg.norm(direction))
         if not norm > 0.0:
             raise InvalidParameter(
-                f"cone direction = {self.direction!r}: expected a non-zero vector"
+                f"cone direction = {direction.tolist()}: expected a non-zero vector"
             )
         direction = direction / norm
         direction.setflags(write=False)

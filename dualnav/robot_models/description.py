@@ -19,12 +19,16 @@ FloatArray = NDArray[np.float64]
 
 
 def _unit(vector: object, what: str) -> FloatArray:
-    array = np.asarray(vector, dtype=float)
+    try:
+        array = np.asarray(vector, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise RobotDescriptionError(f"{what} = {vector!r}: expected 3 finite numbers") from error
+    shown = array.tolist()  # a list reads better than numpy's repr in a message
     if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise RobotDescriptionError(f"{what} = {vector!r}: expected 3 finite numbers")
+        raise RobotDescriptionError(f"{what} = {shown}: expected 3 finite numbers")
     norm = float(np.linalg.norm(array))
     if norm < 1e-9:
-        raise RobotDescriptionError(f"{what} = {vector!r}: expected a non-zero vector")
+        raise RobotDescriptionError(f"{what} = {shown}: expected a non-zero vector")
     return array / norm
 
 
@@ -195,12 +199,14 @@ class WorkPlane:
     y_axis: FloatArray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
 
     def __post_init__(self) -> None:
-        ex = _unit(self.x_axis, "work_plane.x_axis")
-        ey = _unit(self.y_axis, "work_plane.y_axis")
+        # The callers prefix these messages with "work_plane: " (the file's key).
+        ex = _unit(self.x_axis, "x_axis")
+        ey = _unit(self.y_axis, "y_axis")
         if abs(float(ex @ ey)) > 1e-6:
             raise RobotDescriptionError(
-                "work_plane: x_axis and y_axis must be orthogonal "
-                f"(dot product {float(ex @ ey):.3g})"
+                f"x_axis = {np.asarray(self.x_axis, dtype=float).tolist()} and y_axis = "
+                f"{np.asarray(self.y_axis, dtype=float).tolist()} must be orthogonal "
+                f"(dot product of the unit vectors {float(ex @ ey):.3g})"
             )
         object.__setattr__(self, "x_axis", ex)
         object.__setattr__(self, "y_axis", ey)
@@ -208,7 +214,7 @@ class WorkPlane:
             origin = np.asarray(self.origin, dtype=float)
             if origin.shape != (3,) or not np.all(np.isfinite(origin)):
                 raise RobotDescriptionError(
-                    f"work_plane.origin = {self.origin!r}: expected 3 finite numbers"
+                    f"origin = {origin.tolist()}: expected 3 finite numbers"
                 )
             object.__setattr__(self, "origin", origin)
 
