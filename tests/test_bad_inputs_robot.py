@@ -111,7 +111,7 @@ BAD_SCENARIOS = [
     (
         "missing-robot-file",
         _replace(GRASP, '"dualnav-bimanual"', '"my_robot.toml"'),
-        ["my_robot.toml", "not a robot description file"],
+        ["my_robot.toml", "no description file at"],
     ),
     (
         "unknown-solver",

@@ -332,7 +332,7 @@ def test_parameters_are_validated_with_named_messages():
     with pytest.raises(InvalidParameter, match="v = nan"):
         nav.control(2, bad, 0.0)
     bad[2, :2] = np.nan  # a NaN position is refused, never propagated
-    with pytest.raises(ConstraintViolation, match="workspace boundary"):
+    with pytest.raises(InvalidParameter, match="position of agent agent3"):
         nav.evaluate(2, bad[:, :2])
     with pytest.raises(InvalidParameter, match=r"goals shape"):
         DynamicNavigation(DynamicParams(), [[0, 0]], [0.01])

@@ -537,7 +537,7 @@ class Controller:
                     u = [gain * g for g in value.gradient.tolist()]  # floats: 2-3 numbers
                     finger_phi[i] = value.phi
                 except ConstraintViolation as exc:
-                    reasons.append(f"finger {self.fingers[i].label}: {exc}; holding it")
+                    reasons.append(f"{exc}; holding it")  # the factor names the finger
                     u = [0.0] * ldim
                 finger_controls[i, :ldim] = u
                 norm = math.sqrt(sum(c * c for c in u))

@@ -48,6 +48,13 @@ def load_robot_for(scenario: RobotScenario) -> Any:
     path = Path(name)
     if not path.is_absolute():
         path = scenario.base_dir / path
+    if not path.exists():
+        from dualnav.errors import ScenarioError
+
+        raise ScenarioError(
+            f"robot = {name!r}: not a bundled robot ({', '.join(list_robots())}) and no "
+            f"description file at {path}"
+        )
     return load_robot(path)
 
 
