@@ -183,6 +183,21 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return _cmd_simulate(sim_args)
 
 
+def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments ``simulate`` and ``run`` share."""
+    parser.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name")
+    parser.add_argument("--out", help="output directory (default: out/NAME)")
+    parser.add_argument("--list", action="store_true", help="list the built-in scenarios")
+    parser.add_argument("--print", action="store_true", help="print the scenario's TOML")
+    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    parser.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    parser.add_argument(
+        "--no-timing",
+        action="store_true",
+        help="write wall-clock fields as null: byte-identical reruns",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``dualnav``."""
     parser = argparse.ArgumentParser(
@@ -192,33 +207,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     sim = sub.add_parser("simulate", help="run a planar scenario (agents only, no robot)")
-    sim.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name")
-    sim.add_argument("--out", help="output directory (default: out/NAME)")
-    sim.add_argument("--list", action="store_true", help="list the built-in scenarios")
-    sim.add_argument("--print", action="store_true", help="print the scenario's TOML")
-    sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    sim.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
-    sim.add_argument(
-        "--no-timing",
-        action="store_true",
-        help="write wall-clock fields as null: byte-identical reruns",
-    )
+    _add_scenario_arguments(sim)
     sim.set_defaults(func=_cmd_simulate)
 
     run = sub.add_parser("run", help="run a robot scenario through the QP")
-    run.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name")
-    run.add_argument("--out", help="output directory (default: out/NAME)")
+    _add_scenario_arguments(run)
     run.add_argument("--html", action="store_true", help="write animation.html (meshcat)")
     run.add_argument("--viewer", action="store_true", help="show the run in a live meshcat window")
-    run.add_argument("--list", action="store_true", help="list the built-in scenarios")
-    run.add_argument("--print", action="store_true", help="print the scenario's TOML")
-    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    run.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
-    run.add_argument(
-        "--no-timing",
-        action="store_true",
-        help="write wall-clock fields as null: byte-identical reruns",
-    )
     run.set_defaults(func=_cmd_run)
 
     demo = sub.add_parser("demo", help="run the main demonstration and print its metrics")
