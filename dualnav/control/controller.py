@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
+from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
     Configuration,
@@ -130,19 +131,16 @@ class Controller:
         self.scenario = scenario
         self.dt = scenario.dt
         model = robot.model
-        self.q0 = (
-            initial_configuration(robot, scenario)
-            if q0 is None
-            else self._check_q(q0)
-        )
+        self.q0 = initial_configuration(robot, scenario) if q0 is None else self._check_q(q0)
         self.configuration = Configuration(model, q=self.q0)
         description = robot.description
         self.hands = list(description.hands)
         self.plane: Any = self._work_plane(description.work_plane)
+        self._plane_axes = plane_axes(self.plane)  # validated once, used every tick
+        self.speeds = np.zeros(len(self.hands))  # §C speed state v_i
         self._build_hand_law()
         self._build_fingers()
         self._build_qp()
-        self.speeds = np.zeros(len(self.hand_names))  # §C speed state v_i
         self._rates = None
         if self.hand_law == "dynamic":
             from dualnav.navigation import ThetaNhRate
@@ -235,7 +233,7 @@ class Controller:
             self.hand_law = "nonholonomic"
         for i, name in enumerate(self.hand_names):
             try:
-                self._evaluate_hand(i, self.hand_states0)
+                self._hand_control(i, self._agent_states(self.hand_states0))
             except ConstraintViolation as exc:
                 raise ScenarioError(
                     f"arms: the start pose of hand {name!r} "
@@ -442,15 +440,11 @@ class Controller:
     # ------------------------------------------------------------------ measuring
     def measure_hands(self, configuration: Configuration) -> np.ndarray:
         """Each hand's ``(x, y, theta)`` in the work plane (§D.1), shape ``(H, 3)``."""
-        plane: Any = getattr(self, "plane", None)
-        if plane is None:
-            plane = self._work_plane(self.robot.description.work_plane)
-            self.plane = plane
-        axes = getattr(self, "_plane_axes", None)
-        if axes is None or axes[0] is not plane:
-            axes = self._plane_axes = (plane, plane_axes(plane))  # validated once
         return np.array(
-            [hand_state(configuration, h.frame, h.heading_axis, axes[1]) for h in self.hands]
+            [
+                hand_state(configuration, h.frame, h.heading_axis, self._plane_axes)
+                for h in self.hands
+            ]
         )
 
     def measure_fingers(self, configuration: Configuration) -> np.ndarray:
@@ -460,13 +454,17 @@ class Controller:
         return self.finger_constraint.compute_positions(configuration)
 
     # ------------------------------------------------------------------ the tick
-    def _evaluate_hand(self, i: int, states: np.ndarray) -> tuple[float, float, float]:
+    def _agent_states(self, poses: np.ndarray) -> np.ndarray:
+        """What the hands' law reads: poses ``(H, 3)``, and for §C the speeds, ``(H, 4)``."""
         if self.hand_law == "dynamic":
-            full = np.column_stack([states, getattr(self, "speeds", np.zeros(len(states)))])
-            c = self.hand_nav.control(i, full, 0.0)
-            return c.u, c.omega, c.phi
-        c = self.hand_nav.control(i, states)
-        return c.u, c.omega, c.phi
+            return np.column_stack([poses, self.speeds])
+        return poses
+
+    def _hand_control(self, i: int, agent_states: np.ndarray) -> Any:
+        """Hand ``i``'s law at the agent states (§C with a zero theta_nh rate)."""
+        if self.hand_law == "dynamic":
+            return self.hand_nav.control(i, agent_states, 0.0)
+        return self.hand_nav.control(i, agent_states)
 
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.
@@ -485,33 +483,34 @@ class Controller:
         phi = np.full(n_h, np.nan)
         goals = np.zeros((n_h, 3))
         commands = np.zeros((n_h, 2))  # (speed along the heading, turn rate) sent to the QP
+        agent_states = self._agent_states(states)
+        dynamic = self.hand_law == "dynamic"
+        damping, drive, held = np.zeros(n_h), np.zeros(n_h), np.zeros(n_h, dtype=bool)
         for i in range(n_h):
             try:
-                if self.hand_law == "dynamic":
-                    full = np.column_stack([states, self.speeds])
-                    c = self.hand_nav.control(i, full, 0.0)
-                    rate = self._rates[i].update(c.theta_nh, self.dt) if self._rates else 0.0
-                    controls[i] = (c.u, c.omega + rate)
-                    phi[i] = c.phi
-                    self.speeds[i] = _hold_speed(
-                        float(self.speeds[i]),
-                        c.damping,
-                        c.drive,
-                        self.dt,
-                        self.hand_nav.params.reading == "R0",
-                    )
-                    commands[i] = (self.speeds[i], c.omega + rate)
-                    goals[i] = self.hand_nav.goals[i] if hasattr(self.hand_nav, "goals") else 0.0
-                else:
-                    c = self.hand_nav.control(i, states)
-                    controls[i] = (c.u, c.omega)
-                    commands[i] = (c.u, c.omega)
-                    phi[i] = c.phi
-                    goals[i] = self.hand_nav.goal(i, states)
+                c = self._hand_control(i, agent_states)
             except ConstraintViolation as exc:
                 reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
-                if self.hand_law == "dynamic":
-                    self.speeds[i] = 0.0
+                held[i] = True
+                continue
+            phi[i] = c.phi
+            if dynamic:
+                rate = self._rates[i].update(c.theta_nh, self.dt) if self._rates else 0.0
+                controls[i] = (c.u, c.omega + rate)
+                damping[i], drive[i] = c.damping, c.drive
+                goals[i] = self.hand_nav.goals[i]
+            else:
+                controls[i] = commands[i] = (c.u, c.omega)
+                goals[i] = self.hand_nav.goal(i, states)
+        if dynamic:
+            # The speed is the controller's own state: v' = u held over the period.
+            r0 = self.hand_nav.params.reading == "R0"
+            self.speeds = np.where(
+                held, 0.0, hold_velocity(self.speeds, damping, drive, self.dt, r0)[0]
+            )
+            commands[:, 0] = self.speeds
+            commands[:, 1] = np.where(held, 0.0, controls[:, 1])
+        for i in range(n_h):
             # Saturate to what the arm can do by one common factor: a uniform time scaling
             # keeps the unicycle's path (the ratio u/omega) and the signs the law chose.
             speed, turn = float(commands[i, 0]), float(commands[i, 1])
@@ -597,23 +596,3 @@ class Controller:
             elapsed_s=time.perf_counter() - start,
             hand_goals=goals,
         )
-
-
-def _hold_speed(v: float, damping: float, drive: float, dt: float, set_valued: bool) -> float:
-    """Exact ``v`` after ``dt`` of ``v' = -a v + b`` (§C), R0's sgn(v) set-valued at 0."""
-    if set_valued:
-        if v == 0.0:
-            return 0.0
-        c = abs(drive)
-        s = 1.0 if v > 0 else -1.0
-        speed = abs(v)
-        if damping > 0:
-            k = c / damping
-            new = (speed + k) * math.exp(-damping * dt) - k
-        else:
-            new = speed - c * dt
-        return s * max(new, 0.0)
-    if damping > 0:
-        v_inf = drive / damping
-        return v_inf + (v - v_inf) * math.exp(-damping * dt)
-    return v + drive * dt

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from dualnav.control.planar_scenario import PlanarScenario
+from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation
 from dualnav.navigation.core import wrap_angle
 
@@ -436,7 +437,7 @@ class _DynamicRun(_Run):
         tau = period / n_sub
         x = states.copy()
         for _ in range(n_sub):
-            v_new, distance = self._velocity_step(x[:, 3], a, b, tau)
+            v_new, distance = hold_velocity(x[:, 3], a, b, tau, self.reading == "R0")
             heading = x[:, 2] + 0.5 * tau * omega
             previous = x[:, :2].copy()
             x[:, 0] += distance * np.cos(heading)
@@ -450,51 +451,6 @@ class _DynamicRun(_Run):
                 self.message = "two agents collided or an agent left the workspace"
                 return x
         return x
-
-    def _velocity_step(
-        self, v: np.ndarray, a: np.ndarray, b: np.ndarray, tau: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Exact solution of v' = -a v + b over tau, and the distance travelled."""
-        if self.reading != "R0" and np.all(a > 0):
-            v_inf = b / a
-            decay = np.exp(-a * tau)
-            return v_inf + (v - v_inf) * decay, v_inf * tau + (v - v_inf) * (1.0 - decay) / a
-        v_new = np.empty_like(v)
-        dist = np.empty_like(v)
-        for i in range(v.size):
-            ai, vi = float(a[i]), float(v[i])
-            if self.reading == "R0":
-                # b = -c sgn(v) with c >= 0; sgn is set-valued at 0: v = 0 stays 0.
-                c = abs(float(b[i]))
-                if vi == 0.0:
-                    v_new[i], dist[i] = 0.0, 0.0
-                    continue
-                s = 1.0 if vi > 0 else -1.0
-                speed = abs(vi)
-                if ai > 0:
-                    t_stop = math.log1p(ai * speed / c) / ai if c > 0 else math.inf
-                    t_run = min(tau, t_stop)
-                    k = c / ai
-                    e = math.exp(-ai * t_run)
-                    new_speed = 0.0 if t_run >= t_stop else (speed + k) * e - k
-                    travelled = (speed + k) * (1 - e) / ai - k * t_run
-                else:
-                    t_stop = speed / c if c > 0 else math.inf
-                    t_run = min(tau, t_stop)
-                    new_speed = max(0.0, speed - c * t_run)
-                    travelled = speed * t_run - 0.5 * c * t_run * t_run
-                v_new[i], dist[i] = s * max(new_speed, 0.0), s * max(travelled, 0.0)
-                continue
-            bi = float(b[i])
-            if ai > 0:
-                v_inf = bi / ai
-                e = math.exp(-ai * tau)
-                v_new[i] = v_inf + (vi - v_inf) * e
-                dist[i] = v_inf * tau + (vi - v_inf) * (-math.expm1(-ai * tau)) / ai
-            else:
-                v_new[i] = vi + bi * tau
-                dist[i] = vi * tau + 0.5 * bi * tau * tau
-        return v_new, dist
 
     def _free(self, positions: np.ndarray) -> bool:
         if np.any(np.einsum("ij,ij->i", positions, positions) >= self._r_w**2):
