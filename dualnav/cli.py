@@ -91,18 +91,27 @@ def format_metrics_table(metrics: dict[str, Any]) -> str:
     return "\n".join(head + [lines[0], "-" * len(lines[0])] + lines[1:])
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
+def _scenario_text(kind: str, command: str, args: argparse.Namespace) -> tuple[str, str] | None:
+    """The scenario's ``(source, text)``; ``None`` when ``--list`` or ``--print`` did the job."""
     from dualnav.control.builtin import builtin_names, resolve
 
     if args.list:
-        print("\n".join(builtin_names("planar")))
-        return 0
+        print("\n".join(builtin_names(kind)))
+        return None
     if args.scenario is None:
-        raise DualnavError("simulate: give a scenario file or a built-in name (see --list)")
-    source, text = resolve("planar", args.scenario)
+        raise DualnavError(f"{command}: give a scenario file or a built-in name (see --list)")
+    source, text = resolve(kind, args.scenario)
     if args.print:
         sys.stdout.write(text)
+        return None
+    return source, text
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    found = _scenario_text("planar", "simulate", args)
+    if found is None:
         return 0
+    source, text = found
     from dualnav.control.planar_run import run_planar
 
     scenario_out = Path(args.out) if args.out else None
@@ -122,17 +131,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from dualnav.control.builtin import builtin_names, resolve
-
-    if args.list:
-        print("\n".join(builtin_names("robot")))
+    found = _scenario_text("robot", "run", args)
+    if found is None:
         return 0
-    if args.scenario is None:
-        raise DualnavError("run: give a scenario file or a built-in name (see --list)")
-    source, text = resolve("robot", args.scenario)
-    if args.print:
-        sys.stdout.write(text)
-        return 0
+    source, text = found
     from dualnav.control.robot_run import run_robot_scenario
 
     progress = _Progress(args.scenario, args.quiet)

@@ -8,17 +8,17 @@ run shows what the controller does, not a plant model. Outputs (SCENARIOS.md §2
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from dualnav.control.controller import Controller, Tick
+from dualnav.control.planar_outputs import write_metrics
 from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario
 from dualnav.navigation.core import wrap_angle
 
@@ -256,8 +256,8 @@ def run_robot_scenario(
     null, so that two runs of the same file give byte-identical outputs.
     """
     scenario = load_robot_scenario(source, text)
-    if source and not source.startswith("built-in"):
-        scenario = _with_base(scenario, Path(source).parent)
+    if source and not source.startswith("built-in"):  # robot paths are relative to the file
+        scenario = replace(scenario, base_dir=Path(source).parent)
     robot = load_robot_for(scenario)
     out = out_dir if out_dir is not None else Path("out") / scenario.name
     out.mkdir(parents=True, exist_ok=True)
@@ -267,13 +267,13 @@ def run_robot_scenario(
 
         live = LiveViewer(robot)
         print(f"meshcat viewer: {live.url}")
-    run = simulate_robot(scenario, robot, progress=_chain(progress, live, scenario))
+    run = simulate_robot(scenario, robot, progress=progress)
     metrics = robot_metrics(run)
     if not timing:
         metrics["wall_time_s"] = None
         metrics["tick_time_us"] = {"median": None, "p99": None}
     write_trajectory(out / "trajectory.csv", run)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    write_metrics(out / "metrics.json", metrics)
     if plot:
         from dualnav.viz.robot_plot import plot_robot_run
 
@@ -285,15 +285,3 @@ def run_robot_scenario(
     if live is not None:
         live.play(run)
     return metrics, out
-
-
-def _with_base(scenario: RobotScenario, base: Path) -> RobotScenario:
-    from dataclasses import replace
-
-    return replace(scenario, base_dir=base)
-
-
-def _chain(
-    progress: ProgressCallback | None, live: Any, scenario: RobotScenario
-) -> ProgressCallback | None:
-    return progress
