@@ -109,9 +109,10 @@ def test_feasible_targets_are_tracked_exactly_by_every_solver(solver):
     rng = np.random.default_rng(7)
     for task in controller.twist_tasks:
         task.set_unicycle_command(float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.2, 0.2)))
-    for task in controller.finger_tasks:
-        task.set_target_velocity(rng.uniform(-0.005, 0.005, 2))
-    tasks = [*controller.twist_tasks, *controller.hold_tasks, *controller.finger_tasks]
+    count = len(controller.fingers)  # planar fingers: in-plane targets, 0 along the normal
+    in_plane = rng.uniform(-0.005, 0.005, (count, 2))
+    controller.finger_task.set_target_velocities(np.column_stack([in_plane, np.zeros(count)]))
+    tasks = [*controller.twist_tasks, *controller.hold_tasks, controller.finger_task]
     result = solve_ik(
         config, tasks, controller.limits, controller.dt, solver=solver, damping=1e-9, safety=False
     )

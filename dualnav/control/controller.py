@@ -35,17 +35,16 @@ from dualnav.kinematics import (
     FingerConstraint,
     FingertipCone,
     FingertipSector,
-    FingertipTask,
-    FingertipTask3D,
+    FingertipTasks,
     HandSeparation,
     JointLimits,
     PlanarTwistTask,
     PlaneHoldTask,
     PostureTask,
-    hand_state,
     plane_axes,
     solve_ik,
 )
+from dualnav.kinematics.fingertip_states import finger_plane_basis
 from dualnav.navigation import (
     ConeSector,
     DynamicNavigation,
@@ -138,6 +137,17 @@ class Controller:
         self.plane: Any = self._work_plane(description.work_plane)
         self._plane_axes = plane_axes(self.plane)  # validated once, used every tick
         self.speeds = np.zeros(len(self.hands))  # §C speed state v_i
+        # the hands' planar twist tasks also measure the hand states (§D.1)
+        self.twist_tasks = [
+            PlanarTwistTask(
+                h.frame,
+                h.heading_axis,
+                self._plane_axes,
+                position_cost=scenario.qp["hand_weight"],
+                orientation_cost=scenario.qp["hand_weight"],
+            )
+            for h in self.hands
+        ]
         self._build_hand_law()
         self._build_fingers()
         self._build_qp()
@@ -371,41 +381,37 @@ class Controller:
     def _build_qp(self) -> None:
         sc = self.scenario
         model = self.robot.model
-        self.twist_tasks = [
-            PlanarTwistTask(
-                h.frame,
-                h.heading_axis,
-                self.plane,
-                position_cost=sc.qp["hand_weight"],
-                orientation_cost=sc.qp["hand_weight"],
-            )
-            for h in self.hands
-        ]
         self.hold_tasks = [
             PlaneHoldTask.from_configuration(
                 self.configuration, h.frame, self.plane, gain=sc.qp["plane_gain"]
             )
             for h in self.hands
         ]
-        self.finger_tasks: list[Any] = []
+        # All fingertips in one task (one batched evaluation, one target update per tick):
+        # planar fingers track [u_j0, 0] in their finger plane (rows f_x, f_y, f_n), 3-D
+        # fingers their hand-frame velocity (§D.2, §D.4).
+        hand_frames, tip_frames, bases, costs = [], [], [], []
+        weight = sc.qp["finger_weight"]
         for hand in self.hands:
             for finger in hand.fingers:
+                hand_frames.append(hand.frame)
+                tip_frames.append(finger.tip_frame)
                 if hand.finger_model == "3d":
-                    self.finger_tasks.append(
-                        FingertipTask3D(hand.frame, finger.tip_frame, cost=sc.qp["finger_weight"])
-                    )
+                    bases.append(np.eye(3))
+                    costs.append([weight, weight, weight])
                 else:
-                    self.finger_tasks.append(
-                        FingertipTask(
-                            hand.frame,
-                            finger.tip_frame,
-                            hand.finger_plane_x,
-                            hand.finger_plane_y,
-                            cost=sc.qp["finger_weight"],
-                        )
-                    )
+                    bases.append(finger_plane_basis(hand.finger_plane_x, hand.finger_plane_y))
+                    costs.append([weight, weight, 1.0])  # the normal row: hold the plane
+        self.finger_task = (
+            FingertipTasks(hand_frames, tip_frames, np.array(bases), cost=np.array(costs))
+            if tip_frames
+            else None
+        )
+        self._finger_targets = np.zeros((len(tip_frames), 3))
         self.posture_task = PostureTask(self.q0, cost=max(sc.qp["posture_weight"], 0.0))
-        self.tasks = [*self.twist_tasks, *self.hold_tasks, *self.finger_tasks]
+        self.tasks = [*self.twist_tasks, *self.hold_tasks]
+        if self.finger_task is not None:
+            self.tasks.append(self.finger_task)
         if sc.qp["posture_weight"] > 0:
             self.tasks.append(self.posture_task)
         self.limits: list[Any] = [JointLimits(model)]
@@ -440,12 +446,8 @@ class Controller:
     # ------------------------------------------------------------------ measuring
     def measure_hands(self, configuration: Configuration) -> np.ndarray:
         """Each hand's ``(x, y, theta)`` in the work plane (§D.1), shape ``(H, 3)``."""
-        return np.array(
-            [
-                hand_state(configuration, h.frame, h.heading_axis, self._plane_axes)
-                for h in self.hands
-            ]
-        )
+        # the twist task's measurement: its QP rows come from the same evaluation
+        return np.array([task.compute_value(configuration) for task in self.twist_tasks])
 
     def measure_fingers(self, configuration: Configuration) -> np.ndarray:
         """Fingertips relative to their hands (finger plane, or hand frame for 3-D), ``(F, 3)``."""
@@ -526,27 +528,30 @@ class Controller:
         finger_controls = np.zeros((n_f, dim))
         finger_phi = np.full(n_f, np.nan)
         max_speed = self.scenario.finger_max_speed
+        targets = self._finger_targets
         for law, idx in self.finger_laws:
             ldim = law.goals.shape[1]
-            local = positions[idx, :ldim]
+            hand = slice(idx[0], idx[0] + len(idx))  # a hand's fingers are consecutive
+            rows = positions[hand, :ldim].tolist()  # Python floats: the law's hot path
             gain = -law.params.K
+            commanded, sent = [], []  # law (12) and its saturation, one row per finger
             for j, i in enumerate(idx):
                 try:
-                    value = law.evaluate(j, local)
-                    u = [gain * g for g in value.gradient.tolist()]  # floats: 2-3 numbers
-                    finger_phi[i] = value.phi
+                    phi_j, gradient, _ = law.phi_and_gradient(j, rows)
                 except ConstraintViolation as exc:
                     reasons.append(f"{exc}; holding it")  # the factor names the finger
-                    u = [0.0] * ldim
-                finger_controls[i, :ldim] = u
+                    commanded.append([0.0] * ldim)
+                    sent.append([0.0] * ldim)
+                    continue
+                finger_phi[i] = phi_j
+                u = [gain * g for g in gradient]
+                commanded.append(u)
                 norm = math.sqrt(sum(c * c for c in u))
-                if norm > max_speed:
-                    u = [c * (max_speed / norm) for c in u]
-                task = self.finger_tasks[i]
-                if isinstance(task, FingertipTask3D):
-                    task.set_feedforward(np.array(u))
-                else:
-                    task.set_target_velocity(np.array(u))
+                sent.append([c * (max_speed / norm) for c in u] if norm > max_speed else u)
+            finger_controls[hand, :ldim] = commanded
+            targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
+        if self.finger_task is not None:
+            self.finger_task.set_target_velocities(targets)
         result = solve_ik(
             config,
             self.tasks,
@@ -568,16 +573,11 @@ class Controller:
             if result.q_next is not None
             else config.integrate(result.velocity, self.dt)
         )
-        separation = (
-            float(
-                np.linalg.norm(
-                    config.get_frame_position(self.hands[0].frame)
-                    - config.get_frame_position(self.hands[1].frame)
-                )
-            )
-            if n_h >= 2
-            else math.inf
-        )
+        separation = math.inf
+        if n_h >= 2:
+            a = config.frame_floats(self.hands[0].frame)[0]
+            b = config.frame_floats(self.hands[1].frame)[0]
+            separation = math.dist(a, b)
         return Tick(
             q=q,
             velocity=result.velocity,

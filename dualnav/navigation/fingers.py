@@ -270,6 +270,15 @@ class FingerLaw:
         phi, grad, log_b = self._phi(self._index(i), self._rows(positions))
         return NavigationValue(phi, np.array(grad), log_b)
 
+    def phi_and_gradient(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
+        r"""``(phi_i, grad phi_i, ln B_i)`` on Python floats: :meth:`evaluate` without checks.
+
+        For a caller evaluating every finger of a hand each tick (the robot controller):
+        ``rows`` is ``positions.tolist()`` of the ``(n, d)`` positions, converted once for
+        all fingers; ``i`` must be a valid index. Raises as :meth:`evaluate`.
+        """
+        return self._phi(i, rows)
+
     def control(self, i: int, positions: ArrayLike) -> FloatArray:
         r"""Law (12): :math:`u_{i0} = -K\,\nabla_{q_{i0}}\phi_i` [m/s], shape ``(d,)``."""
         gain = -self._gain

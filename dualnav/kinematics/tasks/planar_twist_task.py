@@ -50,6 +50,9 @@ class PlanarTwistTask(HandFrameTask):
         self.heading_axis = unit_vector(heading_axis, "heading_axis")
         self.plane = plane_axes(plane)  # validated once, not on every tick
         self._command: tuple[float, float] | None = (0.0, 0.0)
+        # the last measurement, keyed by the configuration's version: the controller reads
+        # the hand state and the QP its rows from one evaluation per tick
+        self._measured: tuple[int, FloatArray, list[list[float]]] = (-1, np.zeros(3), [])
 
     def set_unicycle_command(self, u: float, omega: float) -> None:
         r"""Set the command: speed ``u`` [m/s] along the heading, turn rate ``\omega`` [rad/s]."""
@@ -68,7 +71,17 @@ class PlanarTwistTask(HandFrameTask):
 
     def compute_value(self, configuration: Configuration) -> FloatArray:
         r"""The measured state ``[x, y, \theta]`` whose rate the rows are, shape ``(3,)``."""
-        return hand_state_rows(configuration, self.hand_frame, self.heading_axis, self.plane)[0]
+        return self._measure(configuration)[0].copy()
+
+    def _measure(self, configuration: Configuration) -> tuple[FloatArray, list[list[float]]]:
+        """``hand_state_rows`` at this configuration state, evaluated once per state."""
+        version, state, rows = self._measured
+        if version != configuration.version:
+            state, rows = hand_state_rows(
+                configuration, self.hand_frame, self.heading_axis, self.plane
+            )
+            self._measured = (configuration.version, state, rows)
+        return state, rows
 
     def compute_target_velocity(self, configuration: Configuration) -> FloatArray:
         r"""``[u\cos\theta, u\sin\theta, \omega]`` at the measured ``\theta``."""
@@ -78,7 +91,7 @@ class PlanarTwistTask(HandFrameTask):
         self, configuration: Configuration
     ) -> tuple[list[list[float]], FloatArray]:
         """The twist map of :func:`~dualnav.kinematics.hand_state_jacobian` and the target."""
-        state, rows = hand_state_rows(configuration, self.hand_frame, self.heading_axis, self.plane)
+        state, rows = self._measure(configuration)
         if self._command is None:
             return rows, self._feedforward.copy()
         u, omega = self._command
