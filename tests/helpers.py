@@ -49,7 +49,7 @@ def assert_jacobian_matches_pin(
     tol: float = 1e-5,
     context: str = "",
 ) -> None:
-    """Check ``jacobian`` (m, nv) against finite differences of ``quantity`` through pin.integrate."""
+    """Check ``jacobian`` (m, nv) against finite differences of ``quantity`` via pin.integrate."""
     import pinocchio as pin
 
     jacobian = np.asarray(jacobian, dtype=float)

@@ -24,22 +24,57 @@ LAWS = ("nonholonomic", "fingers", "dynamic")
 # TOML key -> dataclass field of the law's parameter object.
 _PARAM_KEYS: dict[str, dict[str, str]] = {
     "nonholonomic": {
-        "k": "k", "h": "h", "lambda": "lam", "Ku": "Ku", "Komega": "Komega", "Kz": "Kz",
-        "Kc": "Kc", "eps_nh": "eps_nh", "diff_c_through_q": "diff_c_through_q",
+        "k": "k",
+        "h": "h",
+        "lambda": "lam",
+        "Ku": "Ku",
+        "Komega": "Komega",
+        "Kz": "Kz",
+        "Kc": "Kc",
+        "eps_nh": "eps_nh",
+        "diff_c_through_q": "diff_c_through_q",
     },
     "fingers": {"k": "k", "K": "K", "angle": "angle", "spacing": "spacing"},
     "dynamic": {
-        "k": "k", "X": "X", "Y": "Y", "eps_nh": "eps_nh", "lambda": "lam", "h": "h", "M": "M",
-        "g": "g", "Kv": "Kv", "Ktheta": "Ktheta", "workspace_radius": "workspace_radius",
-        "reading": "reading", "obstacle_function": "obstacle_function",
+        "k": "k",
+        "X": "X",
+        "Y": "Y",
+        "eps_nh": "eps_nh",
+        "lambda": "lam",
+        "h": "h",
+        "M": "M",
+        "g": "g",
+        "Kv": "Kv",
+        "Ktheta": "Ktheta",
+        "workspace_radius": "workspace_radius",
+        "reading": "reading",
+        "obstacle_function": "obstacle_function",
     },
 }
 # Bounds of the numeric parameters: (exclusive minimum, inclusive minimum).
-_STRICTLY_POSITIVE = {"h", "lambda", "Ku", "Komega", "Kz", "eps_nh", "K", "X", "Y", "M", "g",
-                      "Kv", "Ktheta", "workspace_radius", "spacing"}
+_STRICTLY_POSITIVE = {
+    "h",
+    "lambda",
+    "Ku",
+    "Komega",
+    "Kz",
+    "eps_nh",
+    "K",
+    "X",
+    "Y",
+    "M",
+    "g",
+    "Kv",
+    "Ktheta",
+    "workspace_radius",
+    "spacing",
+}
 _NON_NEGATIVE = {"Kc"}
-_CHOICES = {"angle": ("abs", "signed"), "reading": ("R1", "R0"),
-            "obstacle_function": ("rvf", "product")}
+_CHOICES = {
+    "angle": ("abs", "signed"),
+    "reading": ("R1", "R0"),
+    "obstacle_function": ("rvf", "product"),
+}
 _BOOLEANS = {"diff_c_through_q"}
 _STATE_LENGTH = {"nonholonomic": 3, "fingers": 2, "dynamic": 4}
 _AGENT_KEYS = {
@@ -205,8 +240,16 @@ def _parse(root: Table, text: str) -> PlanarScenario:
     integrator = _parse_integrator(root.table("integrator", {}))
     root.finish(("name", "law", "duration", "dt", "params", "agents", "obstacles", "integrator"))
     scenario = PlanarScenario(
-        name=name, law=law, duration=duration, dt=dt, params=params, agents=agents,
-        obstacles=obstacles, hand=hand, integrator=integrator, source=text,
+        name=name,
+        law=law,
+        duration=duration,
+        dt=dt,
+        params=params,
+        agents=agents,
+        obstacles=obstacles,
+        hand=hand,
+        integrator=integrator,
+        source=text,
     )
     _check_goals(scenario)
     return scenario
@@ -231,7 +274,9 @@ def _parse_params(law: str, table: Table) -> tuple[dict[str, Any], tuple[float, 
         elif key in _BOOLEANS:
             value = table.raw(key)
             if not isinstance(value, bool):
-                raise ScenarioError(f"{table.key_path(key)} = {describe(value)}: expected true or false")
+                raise ScenarioError(
+                    f"{table.key_path(key)} = {describe(value)}: expected true or false"
+                )
             params[keys[key]] = value
         elif key == "k":
             params["k"] = table.number("k", exclusive_minimum=1.0)
@@ -314,7 +359,9 @@ def _parse_follow(table: Table) -> Follow:
 
 def _parse_sector(table: Table) -> SectorSpec:
     center = table.number("center_deg", unit="deg")
-    half = table.number("half_angle_deg", exclusive_minimum=0.0, exclusive_maximum=180.0, unit="deg")
+    half = table.number(
+        "half_angle_deg", exclusive_minimum=0.0, exclusive_maximum=180.0, unit="deg"
+    )
     d_min = table.number("d_min", minimum=0.0, unit="m")
     d_max = table.number("d_max", exclusive_minimum=0.0, unit="m")
     if d_min >= d_max:
@@ -372,7 +419,8 @@ def _check_follow(agents: tuple[PlanarAgent, ...]) -> None:
             nxt = leader_of[chain[-1]]
             if nxt in chain:
                 raise ScenarioError(
-                    "follow: the agents " + " -> ".join(chain + [nxt])
+                    "follow: the agents "
+                    + " -> ".join(chain + [nxt])
                     + " follow each other in a cycle; expected at least one agent with a goal"
                 )
             chain.append(nxt)

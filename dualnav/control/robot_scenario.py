@@ -15,14 +15,17 @@
     max_speed = 0.5              # [m/s] saturation of each hand's u (the sign is kept)
     max_turn_rate = 2.0          # [rad/s] saturation of each hand's omega
     left = { goal = [0.1, 0.0, -3.141592653589793] }   # work-plane [x, y, theta]
-    right = { follow = { agent = "left", matrix = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]], offset = [0, 0, -3.141592653589793] } }
+    right.follow.agent = "left"
+    right.follow.matrix = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]]
+    right.follow.offset = [0, 0, -3.141592653589793]
     # dynamic: left = { goal = [x, y, theta], radius = 0.05 }
 
     [fingers]                    # optional: fingers not named hold their position
     params = { k = 2.0, K = 1.0 }            # k K angle spacing
     max_speed = 0.2              # [m/s] saturation of each fingertip velocity
     left.index = { goal = [0.06, 0.01] }     # hand frame, finger plane [m] (3-D hands: [x, y, z])
-    left.thumb = { goal = [0.06, -0.05], sector = { center_deg = -40.0, half_angle_deg = 15.0, d_min = 0.056, d_max = 0.076 } }
+    left.thumb.goal = [0.06, -0.05]
+    left.thumb.sector = { center_deg = -40.0, half_angle_deg = 15.0, d_min = 0.056, d_max = 0.076 }
 
     [[obstacles]]                # circles in the work plane, in the hands' G (§A.5)
     center = [0.0, 0.0]
@@ -156,8 +159,10 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
     finger_params, fingers = _parse_fingers(fingers_table)
     obstacles = tuple(_parse_obstacle(t) for t in root.array_of_tables("obstacles"))
     if obstacles and hand_law == "dynamic":
-        raise ScenarioError("obstacles: circular obstacles are supported by the 'nonholonomic' "
-                            "hand law only, not by 'dynamic'")
+        raise ScenarioError(
+            "obstacles: circular obstacles are supported by the 'nonholonomic' "
+            "hand law only, not by 'dynamic'"
+        )
     _check_goals_outside_obstacles(hands, obstacles)
     work_plane = None
     if root.has("work_plane"):
@@ -176,22 +181,50 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
         table = root.table("qp")
         for key in table.data:
             if key not in QP_DEFAULTS:
-                raise ScenarioError(f"qp.{key}: unknown key; expected one of "
-                                    + ", ".join(sorted(QP_DEFAULTS)))
+                raise ScenarioError(
+                    f"qp.{key}: unknown key; expected one of " + ", ".join(sorted(QP_DEFAULTS))
+                )
             if key == "barrier_alpha":
                 qp[key] = table.number(key, exclusive_minimum=0.0, maximum=1.0)
             elif key in ("hand_separation", "posture_weight", "damping"):
                 qp[key] = table.number(key, minimum=0.0)
             else:
                 qp[key] = table.number(key, exclusive_minimum=0.0)
-    root.finish(("name", "robot", "duration", "dt", "solver", "arms", "fingers", "obstacles",
-                 "work_plane", "initial", "qp"))
+    root.finish(
+        (
+            "name",
+            "robot",
+            "duration",
+            "dt",
+            "solver",
+            "arms",
+            "fingers",
+            "obstacles",
+            "work_plane",
+            "initial",
+            "qp",
+        )
+    )
     return RobotScenario(
-        name=name, robot=robot, duration=duration, dt=dt, solver=solver, hand_law=hand_law,
-        hand_params=hand_params, hands=hands, hand_max_speed=max_speed,
-        hand_max_turn_rate=max_turn, finger_max_speed=finger_speed, finger_params=finger_params, fingers=fingers,
-        obstacles=obstacles, work_plane=work_plane, initial_joints=initial, qp=qp,
-        source=text, base_dir=base,
+        name=name,
+        robot=robot,
+        duration=duration,
+        dt=dt,
+        solver=solver,
+        hand_law=hand_law,
+        hand_params=hand_params,
+        hands=hands,
+        hand_max_speed=max_speed,
+        hand_max_turn_rate=max_turn,
+        finger_max_speed=finger_speed,
+        finger_params=finger_params,
+        fingers=fingers,
+        obstacles=obstacles,
+        work_plane=work_plane,
+        initial_joints=initial,
+        qp=qp,
+        source=text,
+        base_dir=base,
     )
 
 
@@ -221,15 +254,18 @@ def _check_plane_axes(work_plane: dict[str, list[float]]) -> None:
             axis = np.array(work_plane[key])
             norm = float(np.linalg.norm(axis))
             if norm < 1e-9:
-                raise ScenarioError(f"work_plane.{key} = {work_plane[key]!r}: expected a "
-                                    "non-zero vector")
+                raise ScenarioError(
+                    f"work_plane.{key} = {work_plane[key]!r}: expected a non-zero vector"
+                )
             units[key] = axis / norm
     if len(units) == 2:
         dot = float(units["x_axis"] @ units["y_axis"])
         if abs(dot) > 1e-6:
-            raise ScenarioError(f"work_plane.y_axis = {work_plane['y_axis']!r}: expected an axis "
-                                f"orthogonal to x_axis = {work_plane['x_axis']!r} (the dot product "
-                                f"of the unit vectors is {dot:.3g})")
+            raise ScenarioError(
+                f"work_plane.y_axis = {work_plane['y_axis']!r}: expected an axis "
+                f"orthogonal to x_axis = {work_plane['x_axis']!r} (the dot product "
+                f"of the unit vectors is {dot:.3g})"
+            )
 
 
 def _check_solver(solver: str) -> None:
@@ -237,8 +273,9 @@ def _check_solver(solver: str) -> None:
 
     installed = list(qpsolvers.available_solvers)
     if solver not in installed:
-        raise ScenarioError(f"solver = {solver!r}: not an installed QP solver; installed: "
-                            + ", ".join(installed))
+        raise ScenarioError(
+            f"solver = {solver!r}: not an installed QP solver; installed: " + ", ".join(installed)
+        )
 
 
 def _parse_arms(table: Table) -> tuple[str | None, dict[str, Any], dict[str, HandGoal]]:
@@ -269,10 +306,14 @@ def _parse_arms(table: Table) -> tuple[str | None, dict[str, Any], dict[str, Han
         if hand_goal.follow is not None:
             target = hand_goal.follow.agent
             if target == key:
-                raise ScenarioError(f"arms.{key}.follow.agent = {target!r}: a hand cannot follow itself")
+                raise ScenarioError(
+                    f"arms.{key}.follow.agent = {target!r}: a hand cannot follow itself"
+                )
             if target not in hands:
-                raise ScenarioError(f"arms.{key}.follow.agent = {target!r}: no such hand in [arms]; "
-                                    "expected one of " + ", ".join(repr(h) for h in hands if h != key))
+                raise ScenarioError(
+                    f"arms.{key}.follow.agent = {target!r}: no such hand in [arms]; "
+                    "expected one of " + ", ".join(repr(h) for h in hands if h != key)
+                )
     if hands and all(h.follow is not None for h in hands.values()):
         raise ScenarioError("arms: every hand follows another; expected at least one with a goal")
     return law, params, hands
@@ -307,15 +348,18 @@ def initial_configuration(robot: Any, scenario: RobotScenario) -> np.ndarray:
         if not model.existJointName(name):
             from dualnav.errors import format_names
 
-            raise ScenarioError(f"initial.joints.{name}: no such joint; joints: "
-                                + format_names(list(model.names)[1:]))
+            raise ScenarioError(
+                f"initial.joints.{name}: no such joint; joints: "
+                + format_names(list(model.names)[1:])
+            )
         joint = model.joints[model.getJointId(name)]
         if joint.nq != 1:
             raise ScenarioError(f"initial.joints.{name}: only 1-DoF joints can be set")
         lo = model.lowerPositionLimit[joint.idx_q]
         hi = model.upperPositionLimit[joint.idx_q]
         if not lo <= value <= hi:
-            raise ScenarioError(f"initial.joints.{name} = {value!r}: outside the joint limits "
-                                f"[{lo:.6g}, {hi:.6g}]")
+            raise ScenarioError(
+                f"initial.joints.{name} = {value!r}: outside the joint limits [{lo:.6g}, {hi:.6g}]"
+            )
         q[joint.idx_q] = value
     return q

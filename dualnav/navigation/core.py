@@ -64,7 +64,7 @@ def sgn(x: float) -> float:
 
 def check_factors(names: Sequence[str], values: Sequence[float]) -> None:
     """Raise :class:`ConstraintViolation` naming the first factor that is not > 0 or finite."""
-    for name, value in zip(names, values):
+    for name, value in zip(names, values, strict=False):
         if not value > 0.0:  # also catches NaN
             raise ConstraintViolation(name, value)
 
