@@ -145,6 +145,8 @@ def test_contradictory_constraints_are_relaxed_and_the_run_continues():
     ticks = closed_loop(controller, 100)
     assert {t.status for t in ticks} <= {"relaxed", "zero"}
     assert all(t.reason for t in ticks)
+    # the reason names the row that could not be met
+    assert all("relaxed: hand_separation" in t.reason for t in ticks if t.status == "relaxed")
     assert min(joint_margin(t.q_next) for t in ticks) >= -JOINT_TOLERANCE
     assert min(t.finger_margins.min() for t in ticks) >= 0.0
     assert max(np.abs(t.velocity).max() for t in ticks) <= np.max(robot().model.velocityLimit)

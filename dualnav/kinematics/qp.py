@@ -181,6 +181,19 @@ def _checked(
     return x, "", slacks
 
 
+def _relaxed_rows(problem: IKProblem, row_slacks: FloatArray, shown: int = 3) -> str:
+    """``"; relaxed: <row> by <slack>, ..."``: the soft rows that needed the most slack."""
+    soft = np.flatnonzero(~problem.hard_rows)
+    order = np.argsort(-row_slacks)[:shown]
+    first_row = len(problem.names) - problem.hard_rows.size  # names: bounds, then rows
+    parts = [
+        f"{problem.names[first_row + soft[j]]} (slack {row_slacks[j]:.3g})"
+        for j in order
+        if row_slacks[j] > FEASIBILITY_TOLERANCE
+    ]
+    return f"; relaxed: {', '.join(parts)}" if parts else ""
+
+
 def solve_ik(
     configuration: Configuration,
     tasks: Sequence[Task],
@@ -244,6 +257,7 @@ def solve_ik(
             x, status = x_relaxed[:nv], RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
             slacks = problem.slacks(x)
+            reason += _relaxed_rows(problem, x_relaxed[nv:])
         else:
             reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
     if x is None:
