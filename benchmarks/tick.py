@@ -223,10 +223,10 @@ class StageLoop:
             t1 = clock()
             for i in range(len(controller.hands)):
                 controller.hand_nav.control(i, states)
-            for law, idx in controller.finger_laws:
-                local = positions[idx, : law.goals.shape[1]]
+            for law, idx in controller.finger_laws:  # as the controller: floats once per hand
+                rows = positions[idx, : law.goals.shape[1]].tolist()
                 for j in range(len(idx)):
-                    law.evaluate(j, local)
+                    law.phi_and_gradient(j, rows)
             t2 = clock()
             problem.assemble(config, dt, damping)
             t3 = clock()
