@@ -79,11 +79,15 @@ def dual_arm_urdf(finger_model: str = "planar") -> str:
             child = f"{side}_link{k + 1}"
             xyz = f"0 {y} 0.1" if k == 0 else xyz
             lim = (-1.2, 1.2) if k % 2 else (-2.5, 2.5)
-            parts += [_link(child), _joint(f"{side}_j{k + 1}", "revolute", parent, child,
-                                           xyz=xyz, axis=axis, lim=lim)]
+            parts += [
+                _link(child),
+                _joint(f"{side}_j{k + 1}", "revolute", parent, child, xyz=xyz, axis=axis, lim=lim),
+            ]
             parent = child
-        parts += [_link(f"{side}_hand"), _joint(f"{side}_wrist", "fixed", parent,
-                                                f"{side}_hand", xyz="0.05 0 0")]
+        parts += [
+            _link(f"{side}_hand"),
+            _joint(f"{side}_wrist", "fixed", parent, f"{side}_hand", xyz="0.05 0 0"),
+        ]
         for f, center in enumerate(FINGER_CENTERS):
             base = f"{side}_hand"
             axis2 = "0 0 1" if finger_model == "planar" else "0 1 0"
@@ -91,13 +95,24 @@ def dual_arm_urdf(finger_model: str = "planar") -> str:
                 (("0 0 1", "0 0 0", (-0.8, 0.8)), (axis2, "0.012 0 0", (0.2, 2.6)))
             ):
                 child = f"{side}_f{f}_l{k + 1}"
-                parts += [_link(child), _joint(f"{side}_f{f}_j{k + 1}", "revolute", base, child,
-                                               xyz=xyz, rpy=f"0 0 {center if k == 0 else 0}",
-                                               axis=axis, lim=lim)]
+                parts += [
+                    _link(child),
+                    _joint(
+                        f"{side}_f{f}_j{k + 1}",
+                        "revolute",
+                        base,
+                        child,
+                        xyz=xyz,
+                        rpy=f"0 0 {center if k == 0 else 0}",
+                        axis=axis,
+                        lim=lim,
+                    ),
+                ]
                 base = child
-            parts += [_link(f"{side}_f{f}_tip"),
-                      _joint(f"{side}_f{f}_tipj", "fixed", base, f"{side}_f{f}_tip",
-                             xyz="0.010 0 0")]
+            parts += [
+                _link(f"{side}_f{f}_tip"),
+                _joint(f"{side}_f{f}_tipj", "fixed", base, f"{side}_f{f}_tip", xyz="0.010 0 0"),
+            ]
     return "\n".join(parts + ["</robot>"])
 
 
@@ -153,16 +168,34 @@ def _inline_hands() -> tuple[HandCase, ...]:
 
 
 ROBOT_CASES = [
-    RobotCase("inline-planar", lambda: pin.buildModelFromXML(dual_arm_urdf("planar")),
-              _inline_hands(), "planar", inline_start),
-    RobotCase("inline-3d", lambda: pin.buildModelFromXML(dual_arm_urdf("3d")),
-              _inline_hands(), "3d", inline_start),
+    RobotCase(
+        "inline-planar",
+        lambda: pin.buildModelFromXML(dual_arm_urdf("planar")),
+        _inline_hands(),
+        "planar",
+        inline_start,
+    ),
+    RobotCase(
+        "inline-3d",
+        lambda: pin.buildModelFromXML(dual_arm_urdf("3d")),
+        _inline_hands(),
+        "3d",
+        inline_start,
+    ),
     # the sample models' end links lie along z of their parent: finger plane (x, z)
-    RobotCase("sample-manipulator", pin.buildSampleModelManipulator,
-              (HandCase("elbow_body", X_AXIS, ("effector_body",), X_AXIS, Z_AXIS),)),
-    RobotCase("sample-humanoid", pin.buildSampleModelHumanoid,
-              (HandCase("rarm_elbow_body", Y_AXIS, ("rarm_effector_body",), X_AXIS, Z_AXIS),
-               HandCase("larm_elbow_body", Y_AXIS, ("larm_effector_body",), X_AXIS, Z_AXIS))),
+    RobotCase(
+        "sample-manipulator",
+        pin.buildSampleModelManipulator,
+        (HandCase("elbow_body", X_AXIS, ("effector_body",), X_AXIS, Z_AXIS),),
+    ),
+    RobotCase(
+        "sample-humanoid",
+        pin.buildSampleModelHumanoid,
+        (
+            HandCase("rarm_elbow_body", Y_AXIS, ("rarm_effector_body",), X_AXIS, Z_AXIS),
+            HandCase("larm_elbow_body", Y_AXIS, ("larm_effector_body",), X_AXIS, Z_AXIS),
+        ),
+    ),
 ]
 CASE_IDS = [case.name for case in ROBOT_CASES]
 
@@ -247,14 +280,20 @@ def test_frame_jacobian_is_world_aligned_linear_then_angular(case):
         configuration.update(q)
         jacobian = configuration.get_frame_jacobian(frame)
         rotation = configuration.get_frame_rotation(frame)
-        check_jacobian(case.model, q, evaluator(case, lambda c: c.get_frame_position(frame)),
-                       jacobian[:3], context="linear")
+        check_jacobian(
+            case.model,
+            q,
+            evaluator(case, lambda c: c.get_frame_position(frame)),
+            jacobian[:3],
+            context="linear",
+        )
 
         def rotation_change(c, rotation=rotation):
             return pin.log3(c.get_frame_rotation(frame) @ rotation.T)
 
-        check_jacobian(case.model, q, evaluator(case, rotation_change), jacobian[3:],
-                       context="angular")
+        check_jacobian(
+            case.model, q, evaluator(case, rotation_change), jacobian[3:], context="angular"
+        )
 
 
 def test_integrate_is_pin_integrate_and_leaves_q_unchanged():
@@ -280,9 +319,16 @@ def test_hand_state_jacobian_matches_finite_differences(case):
             if np.hypot(axis[0], axis[1]) < 0.1:  # theta ill-conditioned: not a sample
                 continue
             jacobian = hand_state_jacobian(configuration, hand.frame, hand.heading_axis, plane)
-            check_jacobian(case.model, q, evaluator(
-                case, lambda c, h=hand, p=plane: hand_state(c, h.frame, h.heading_axis, p)),
-                jacobian, wrap=(2,), context=f"{case.name} {hand.frame}")
+            check_jacobian(
+                case.model,
+                q,
+                evaluator(
+                    case, lambda c, h=hand, p=plane: hand_state(c, h.frame, h.heading_axis, p)
+                ),
+                jacobian,
+                wrap=(2,),
+                context=f"{case.name} {hand.frame}",
+            )
             checked += 1
     assert checked >= N_CONFIGURATIONS
 
@@ -297,9 +343,16 @@ def test_height_and_tilt_jacobian_matches_finite_differences(case):
             plane = work_plane(configuration, hand)
             reference = rng.normal(size=3)
             jacobian = out_of_plane_jacobian(configuration, hand.frame, plane, reference)
-            check_jacobian(case.model, q, evaluator(
-                case, lambda c, h=hand, p=plane, r=reference: out_of_plane_state(c, h.frame, p, r)),
-                jacobian, context=f"{case.name} {hand.frame}")
+            check_jacobian(
+                case.model,
+                q,
+                evaluator(
+                    case,
+                    lambda c, h=hand, p=plane, r=reference: out_of_plane_state(c, h.frame, p, r),
+                ),
+                jacobian,
+                context=f"{case.name} {hand.frame}",
+            )
 
 
 def test_tilt_is_zero_at_the_reference_and_ignores_the_heading():
@@ -312,8 +365,9 @@ def test_tilt_is_zero_at_the_reference_and_ignores_the_heading():
     q = configuration.q.copy()
     q[case.model.joints[case.model.getJointId("left_j1")].idx_q] += 0.7  # a turn about z
     configuration.update(q)
-    assert np.allclose(out_of_plane_state(configuration, "left_hand", plane, reference)[1:], 0.0,
-                       atol=1e-12)
+    assert np.allclose(
+        out_of_plane_state(configuration, "left_hand", plane, reference)[1:], 0.0, atol=1e-12
+    )
 
 
 def test_a_heading_axis_normal_to_the_plane_is_refused():
@@ -332,14 +386,27 @@ def test_fingertip_jacobians_match_finite_differences(case):
         configuration.update(q)
         for hand in case.hands:
             for tip in hand.tips:
-                check_jacobian(case.model, q, evaluator(
-                    case, lambda c, h=hand.frame, t=tip: fingertip_position(c, h, t)),
-                    fingertip_jacobian(configuration, hand.frame, tip), context=tip)
-                check_jacobian(case.model, q, evaluator(
-                    case, lambda c, h=hand, t=tip: finger_plane_position(
-                        c, h.frame, t, h.plane_x, h.plane_y)),
-                    finger_plane_jacobian(configuration, hand.frame, tip, hand.plane_x,
-                                          hand.plane_y), context=tip)
+                check_jacobian(
+                    case.model,
+                    q,
+                    evaluator(case, lambda c, h=hand.frame, t=tip: fingertip_position(c, h, t)),
+                    fingertip_jacobian(configuration, hand.frame, tip),
+                    context=tip,
+                )
+                check_jacobian(
+                    case.model,
+                    q,
+                    evaluator(
+                        case,
+                        lambda c, h=hand, t=tip: finger_plane_position(
+                            c, h.frame, t, h.plane_x, h.plane_y
+                        ),
+                    ),
+                    finger_plane_jacobian(
+                        configuration, hand.frame, tip, hand.plane_x, hand.plane_y
+                    ),
+                    context=tip,
+                )
 
 
 def test_arm_joints_drop_out_of_the_fingertip_jacobian():
@@ -362,8 +429,11 @@ def make_tasks(case: RobotCase, configuration: Configuration) -> list[Task]:
         tasks.append(PlanarTwistTask(hand.frame, hand.heading_axis, plane))
         tasks.append(PlaneHoldTask.from_configuration(configuration, hand.frame, plane, gain=2.0))
         for tip in hand.tips:
-            tasks.append(FingertipTask(hand.frame, tip, hand.plane_x, hand.plane_y,
-                                       normal_reference=0.001, gain=3.0))
+            tasks.append(
+                FingertipTask(
+                    hand.frame, tip, hand.plane_x, hand.plane_y, normal_reference=0.001, gain=3.0
+                )
+            )
             tasks.append(FingertipTask3D(hand.frame, tip))
     return tasks
 
@@ -383,8 +453,14 @@ def test_every_task_jacobian_matches_finite_differences(case):
         configuration.update(q)
         for task in tasks:
             wrap = (2,) if isinstance(task, PlanarTwistTask) else ()
-            check_jacobian(case.model, q, evaluator(case, lambda c, t=task: task_quantity(t, c)),
-                           task.compute_jacobian(configuration), wrap=wrap, context=repr(task))
+            check_jacobian(
+                case.model,
+                q,
+                evaluator(case, lambda c, t=task: task_quantity(t, c)),
+                task.compute_jacobian(configuration),
+                wrap=wrap,
+                context=repr(task),
+            )
             kinds.add(type(task))
     assert kinds == {PostureTask, PlanarTwistTask, PlaneHoldTask, FingertipTask, FingertipTask3D}
 
@@ -410,8 +486,10 @@ def test_planar_twist_target_is_the_unicycle_velocity_at_the_measured_heading():
     task = PlanarTwistTask(hand.frame, hand.heading_axis, work_plane(configuration, hand))
     task.set_unicycle_command(0.3, -0.2)
     theta = task.compute_value(configuration)[2]
-    assert np.allclose(task.compute_target_velocity(configuration),
-                       [0.3 * np.cos(theta), 0.3 * np.sin(theta), -0.2])
+    assert np.allclose(
+        task.compute_target_velocity(configuration),
+        [0.3 * np.cos(theta), 0.3 * np.sin(theta), -0.2],
+    )
 
 
 # ----------------------------------------------------------------------------- constraints
@@ -425,12 +503,15 @@ def test_sector_function_gradients_match_finite_differences():
         for variant in ("abs", "signed"):
             values, gradients = planar_sector_constraints(p2, 0.3, 0.4, 0.01, 0.02, variant)
             numeric = central_difference(
-                lambda p, v=variant: planar_sector_constraints(p, 0.3, 0.4, 0.01, 0.02, v)[0], p2,
-                step=1e-8)
+                lambda p, v=variant: planar_sector_constraints(p, 0.3, 0.4, 0.01, 0.02, v)[0],
+                p2,
+                step=1e-8,
+            )
             assert np.allclose(gradients, numeric, rtol=1e-5, atol=1e-6)
         values, gradients = cone_sector_constraints(p3, n, 0.4, 0.01, 0.02)
         numeric = central_difference(
-            lambda p, n=n: cone_sector_constraints(p, n, 0.4, 0.01, 0.02)[0], p3, step=1e-8)
+            lambda p, n=n: cone_sector_constraints(p, n, 0.4, 0.01, 0.02)[0], p3, step=1e-8
+        )
         assert np.allclose(gradients, numeric, rtol=1e-5, atol=1e-6)
 
 
@@ -451,8 +532,9 @@ def test_the_cone_gradient_is_finite_and_exact_on_the_axis():
     position = 0.015 * n
     values, gradients = cone_sector_constraints(position, n, 0.4, 0.01, 0.02)
     assert np.all(np.isfinite(gradients)) and np.allclose(gradients[2], 0.0)
-    numeric = central_difference(lambda p: cone_sector_constraints(p, n, 0.4, 0.01, 0.02)[0],
-                                 position, step=1e-7)
+    numeric = central_difference(
+        lambda p: cone_sector_constraints(p, n, 0.4, 0.01, 0.02)[0], position, step=1e-7
+    )
     assert np.allclose(gradients, numeric, atol=1e-6)
 
 
@@ -468,8 +550,9 @@ def finger_limits(case: RobotCase, alpha: float = 0.5, start=None) -> FingerCons
                     direction = pin.exp3(np.array([0.0, 0.0, START_BEARING])) @ r
                 tips.append(FingertipCone(hand.frame, tip, direction, **SECTOR))
             else:
-                tips.append(FingertipSector(hand.frame, tip, hand.plane_x, hand.plane_y,
-                                            center, **SECTOR))
+                tips.append(
+                    FingertipSector(hand.frame, tip, hand.plane_x, hand.plane_y, center, **SECTOR)
+                )
     return FingerConstraint(tips, alpha=alpha)
 
 
@@ -482,8 +565,13 @@ def test_every_constraint_jacobian_matches_finite_differences(case):
     for q in configurations(case, seed=9, spread=0.5):
         configuration.update(q)
         for limit in limits:
-            check_jacobian(case.model, q, evaluator(case, limit.compute_margins),
-                           limit.compute_margin_jacobian(configuration), context=limit.name)
+            check_jacobian(
+                case.model,
+                q,
+                evaluator(case, limit.compute_margins),
+                limit.compute_margin_jacobian(configuration),
+                context=limit.name,
+            )
 
 
 def test_a_callable_replaces_the_sector_functions():
@@ -495,15 +583,19 @@ def test_a_callable_replaces_the_sector_functions():
     def function(position):
         calls.append(position)
         return np.array([1.0, position @ position, position[0]]), np.array(
-            [[0.0, 0.0], 2 * position, [1.0, 0.0]])
+            [[0.0, 0.0], 2 * position, [1.0, 0.0]]
+        )
 
-    tip = FingertipSector(hand.frame, hand.tips[0], hand.plane_x, hand.plane_y, 0.0,
-                          function=function, **SECTOR)
+    tip = FingertipSector(
+        hand.frame, hand.tips[0], hand.plane_x, hand.plane_y, 0.0, function=function, **SECTOR
+    )
     limit = FingerConstraint([tip])
-    position = finger_plane_position(configuration, hand.frame, hand.tips[0], hand.plane_x,
-                                     hand.plane_y)
-    assert np.allclose(limit.compute_margins(configuration), [1.0, position @ position,
-                                                              position[0]])
+    position = finger_plane_position(
+        configuration, hand.frame, hand.tips[0], hand.plane_x, hand.plane_y
+    )
+    assert np.allclose(
+        limit.compute_margins(configuration), [1.0, position @ position, position[0]]
+    )
     assert np.allclose(calls[0], position)
 
 
@@ -525,10 +617,14 @@ def test_the_safety_offsets_are_the_constraints_a_band_inside_the_set():
     tip = FingertipSector("h", "t", X_AXIS, Y_AXIS, 0.3, **SECTOR)
     offsets = safety_offsets(tip, 0.05)
     band, angle = 0.05 * (SECTOR["d_max"] - SECTOR["d_min"]), 0.05 * SECTOR["half_angle"]
-    for rho, theta, row in ((SECTOR["d_max"] - band, 0.3, 0), (SECTOR["d_min"] + band, 0.3, 1),
-                            (0.015, 0.3 + SECTOR["half_angle"] - angle, 2)):
-        values, _ = planar_sector_constraints(rho * np.array([np.cos(theta), np.sin(theta)]),
-                                              0.3, **SECTOR)
+    for rho, theta, row in (
+        (SECTOR["d_max"] - band, 0.3, 0),
+        (SECTOR["d_min"] + band, 0.3, 1),
+        (0.015, 0.3 + SECTOR["half_angle"] - angle, 2),
+    ):
+        values, _ = planar_sector_constraints(
+            rho * np.array([np.cos(theta), np.sin(theta)]), 0.3, **SECTOR
+        )
         assert np.isclose(values[row], offsets[row], rtol=1e-9)
 
 
@@ -561,8 +657,9 @@ def test_joint_limit_bounds_drive_a_joint_back_inside():
     assert np.all(lb <= ub)
 
 
-@pytest.mark.parametrize("module", ["dualnav.kinematics", "dualnav.kinematics.tasks",
-                                    "dualnav.kinematics.limits"])
+@pytest.mark.parametrize(
+    "module", ["dualnav.kinematics", "dualnav.kinematics.tasks", "dualnav.kinematics.limits"]
+)
 def test_all_is_sorted_and_names_only_what_is_exported(module):
     import importlib
 

@@ -25,15 +25,18 @@ from dualnav.navigation.obstacles import CircleObstacle  # noqa: E402
 R = 0.1  # §A.9: the enclosed object's radius, leader goal (r, 0, -pi)
 GOAL = (R, 0.0, -math.pi)
 START = np.array([[0.8, 0.8, -math.pi / 2], [-0.8, 0.8, -math.pi / 2]])
-OBSTACLES = (CircleObstacle(np.array([-0.55, 0.2]), 0.06),
-             CircleObstacle(np.array([0.35, -0.3]), 0.12))
+OBSTACLES = (
+    CircleObstacle(np.array([-0.55, 0.2]), 0.06),
+    CircleObstacle(np.array([0.35, -0.3]), 0.12),
+)
 NAMES = ("leader", "follower")
 
 
 def make_nav(k=80.0, kc=0.1, diff=True, obstacles=OBSTACLES, **kw):
     params = NonholonomicParams(k=k, Kc=kc, diff_c_through_q=diff, **kw)
-    return NonholonomicNavigation(params, [GOAL, None], [None, Formation.mirror_y_axis(0)],
-                                  obstacles, names=NAMES)
+    return NonholonomicNavigation(
+        params, [GOAL, None], [None, Formation.mirror_y_axis(0)], obstacles, names=NAMES
+    )
 
 
 def wrap(a):
@@ -54,8 +57,9 @@ def random_state(rng, nav, i, near_fraction=0.35):
         if rng.random() < near_fraction:
             obs = OBSTACLES[rng.integers(len(OBSTACLES))]
             alpha, delta = rng.uniform(-np.pi, np.pi), 10.0 ** rng.uniform(-6, -2)
-            poses[i, :2] = obs.center + (obs.radius + delta) * np.array([np.cos(alpha),
-                                                                         np.sin(alpha)])
+            poses[i, :2] = obs.center + (obs.radius + delta) * np.array(
+                [np.cos(alpha), np.sin(alpha)]
+            )
         if min(v for _, v in nav.factors(0, poses) + nav.factors(1, poses)) <= 0.0:
             continue
         if min(math.pi - abs(e) for e in angle_errors(i, poses)) < 0.05:
@@ -80,16 +84,19 @@ def length_scales(nav, i, poses, k):
 
 def fd_gradient(nav, i, poses, scales):
     """Richardson-extrapolated central differences of phi_i in own (x, y, theta)."""
+
     def phi_of(z):
         moved = poses.copy()
         moved[i] = poses[i] + z * scales
         return nav.evaluate(i, moved).phi
+
     coarse = central_difference(phi_of, np.zeros(3), step=2e-3)
     fine = central_difference(phi_of, np.zeros(3), step=1e-3)
     return (4.0 * fine - coarse) / 3.0 / scales
 
 
 # -- gradients ---------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("k", [4.0, 80.0, 90.0])
 @pytest.mark.parametrize("i", [0, 1], ids=["leader", "follower"])
@@ -103,8 +110,13 @@ def test_gradient_matches_central_differences_at_200_free_states(k, i):
         if 1.0 - value.phi < 1e-5:
             continue  # phi rounds towards 1: float differences are noise (Decimal test below)
         numeric = fd_gradient(nav, i, poses, length_scales(nav, i, poses, k))
-        assert_gradient_matches(value.gradient, numeric, rtol=1e-6, atol=0.0,
-                                context=f"k={k} agent {i} poses={poses.tolist()}")
+        assert_gradient_matches(
+            value.gradient,
+            numeric,
+            rtol=1e-6,
+            atol=0.0,
+            context=f"k={k} agent {i} poses={poses.tolist()}",
+        )
         checked += 1
         near += min(o.clearance(poses[i, :2]) for o in OBSTACLES) < 1e-2
     assert near >= 20  # the sample did cover the neighbourhood of the obstacles
@@ -112,8 +124,10 @@ def test_gradient_matches_central_differences_at_200_free_states(k, i):
 
 # A reference written from the direct formula phi = gamma / (gamma^k + H G)^(1/k) of §A.6,
 # evaluated in 160-digit decimal arithmetic, where gamma^80 neither under- nor overflows.
-PI_D = Decimal("3.1415926535897932384626433832795028841971693993751058209749445923078164062862"
-               "089986280348253421170679821480865132823066470938446095505822317253594081284811")
+PI_D = Decimal(
+    "3.1415926535897932384626433832795028841971693993751058209749445923078164062862"
+    "089986280348253421170679821480865132823066470938446095505822317253594081284811"
+)
 
 
 def dec_wrap(a):
@@ -171,8 +185,9 @@ def hard_states(rng, nav, i):
         for obs in OBSTACLES:
             poses = random_state(rng, nav, i, near_fraction=0.0)
             alpha = rng.uniform(-np.pi, np.pi)
-            poses[i, :2] = obs.center + (obs.radius + delta) * np.array([np.cos(alpha),
-                                                                         np.sin(alpha)])
+            poses[i, :2] = obs.center + (obs.radius + delta) * np.array(
+                [np.cos(alpha), np.sin(alpha)]
+            )
             states.append(poses)
     for offset in (1e-12, 1e-6, 1e-3):
         poses = START.copy()
@@ -199,8 +214,13 @@ def test_gradient_matches_160_digit_reference_where_floats_cannot_difference(k, 
         value = nav.evaluate(i, poses)
         reference = reference_gradient(i, poses, k, nav.params)
         # 1e-9 from a boundary the float beta = |q-c|^2 - r^2 itself carries ~1e-8 (r^2/beta ulps)
-        assert_gradient_matches(value.gradient, reference, rtol=5e-8, atol=0.0,
-                                context=f"k={k} agent {i} poses={poses.tolist()}")
+        assert_gradient_matches(
+            value.gradient,
+            reference,
+            rtol=5e-8,
+            atol=0.0,
+            context=f"k={k} agent {i} poses={poses.tolist()}",
+        )
 
 
 def test_control_path_equals_the_core_evaluation():
@@ -211,8 +231,12 @@ def test_control_path_equals_the_core_evaluation():
             poses = random_state(rng, nav, i)
             value, control = nav.evaluate(i, poses), nav.control(i, poses)
             assert control.phi == pytest.approx(value.phi, rel=1e-13, abs=1e-300)
-            np.testing.assert_allclose(control.gradient, value.gradient, rtol=1e-12,
-                                       atol=1e-14 * np.max(np.abs(value.gradient)))
+            np.testing.assert_allclose(
+                control.gradient,
+                value.gradient,
+                rtol=1e-12,
+                atol=1e-14 * np.max(np.abs(value.gradient)),
+            )
 
 
 def test_controls_stacks_each_agents_control():
@@ -223,6 +247,7 @@ def test_controls_stacks_each_agents_control():
 
 
 # -- values ------------------------------------------------------------------------------------
+
 
 def test_phi_is_zero_at_the_goal_of_each_agent():
     nav = make_nav()
@@ -240,8 +265,9 @@ def test_phi_tends_to_one_as_an_obstacle_boundary_is_approached(k, x_leader):
     obs = OBSTACLES[0]
     previous = 0.0
     for delta in (1e-1, 1e-3, 1e-5, 1e-7, 1e-9):
-        poses = np.array([[x_leader, 0.5, 0.0], [obs.center[0], obs.center[1] + obs.radius
-                                                 + delta, 0.3]])
+        poses = np.array(
+            [[x_leader, 0.5, 0.0], [obs.center[0], obs.center[1] + obs.radius + delta, 0.3]]
+        )
         phi = nav.evaluate(1, poses).phi
         assert previous < phi < 1.0
         previous = phi
@@ -253,13 +279,17 @@ def test_extreme_states_give_finite_values_and_controls(k):
     nav = make_nav(k=k)
     obs = OBSTACLES[1]
     states = [
-        np.array([[1e6, -1e6, 3.0], [-2e6, 5e5, -3.0]]),            # very far away
+        np.array([[1e6, -1e6, 3.0], [-2e6, 5e5, -3.0]]),  # very far away
         np.array([[1e100, 1e100, 1.0], [-1e100, 1e99, 0.0]]),
         np.array([[GOAL[0] + 1e-12, 1e-12, GOAL[2]], [-GOAL[0], 0.0, 1e-12]]),  # 1e-12 from goal
         np.array([[GOAL[0] + 1e-150, 0.0, GOAL[2]], [-GOAL[0], 1e-150, 0.0]]),
-        np.array([[obs.center[0] + obs.radius + 1e-9, obs.center[1], 0.0],   # 1e-9 from boundary
-                  [-0.5, 0.5, 0.0]]),
-        np.array([[0.3, 0.4, 1.0], [0.3 + 1e-9, 0.4, -1.0]]),              # 1e-9 from the other
+        np.array(
+            [
+                [obs.center[0] + obs.radius + 1e-9, obs.center[1], 0.0],  # 1e-9 from boundary
+                [-0.5, 0.5, 0.0],
+            ]
+        ),
+        np.array([[0.3, 0.4, 1.0], [0.3 + 1e-9, 0.4, -1.0]]),  # 1e-9 from the other
     ]
     for poses in states:
         for i in (0, 1):
@@ -293,12 +323,16 @@ def test_phi_vanishes_like_d_to_2_minus_1_over_k_when_the_goal_is_on_a_boundary(
 
 # -- collisions --------------------------------------------------------------------------------
 
+
 def test_inside_an_obstacle_raises_naming_the_obstacle_and_agent():
     nav = make_nav()
     poses = np.array([[0.35, -0.25, 0.0], [-0.5, 0.5, 0.0]])
     expected = "obstacle 1 (center (0.35, -0.3), radius 0.12) for agent 'leader' is violated"
-    for call in (lambda: nav.evaluate(0, poses), lambda: nav.control(0, poses),
-                 lambda: nav.controls(poses)):
+    for call in (
+        lambda: nav.evaluate(0, poses),
+        lambda: nav.control(0, poses),
+        lambda: nav.controls(poses),
+    ):
         with pytest.raises(ConstraintViolation) as info:
             call()
         assert str(info.value).startswith(expected)
@@ -318,16 +352,23 @@ def test_factors_are_the_pseudo_obstacle_then_agents_then_obstacles():
     poses = np.array([[0.5, 0.4, 0.0], [-0.2, 0.1, 0.0]])
     factors = nav.factors(0, poses)
     assert [n for n, _ in factors] == [
-        "pseudo-obstacle H of agent 'leader'", "agent pair 'leader'-'follower'",
+        "pseudo-obstacle H of agent 'leader'",
+        "agent pair 'leader'-'follower'",
         "obstacle 0 (center (-0.55, 0.2), radius 0.06) for agent 'leader'",
-        "obstacle 1 (center (0.35, -0.3), radius 0.12) for agent 'leader'"]
+        "obstacle 1 (center (0.35, -0.3), radius 0.12) for agent 'leader'",
+    ]
     eta = (0.5 - R) * math.cos(GOAL[2]) + 0.4 * math.sin(GOAL[2])
-    expected = [1e-5 + eta**2, 0.7**2 + 0.3**2, 1.05**2 + 0.2**2 - 0.06**2,
-                0.15**2 + 0.7**2 - 0.12**2]
+    expected = [
+        1e-5 + eta**2,
+        0.7**2 + 0.3**2,
+        1.05**2 + 0.2**2 - 0.06**2,
+        0.15**2 + 0.7**2 - 0.12**2,
+    ]
     np.testing.assert_allclose([v for _, v in factors], expected, rtol=1e-14)
 
 
 # -- formation ---------------------------------------------------------------------------------
+
 
 def test_follower_goal_is_the_leader_mirrored_in_the_y_axis():
     nav = make_nav()
@@ -348,8 +389,12 @@ def test_frozen_formation_flips_the_sign_of_the_kc_x_and_theta_parts():
         g_frozen = frozen.goal_term(0, poses)[1] - static
         np.testing.assert_allclose(g_frozen * [-1, 1, -1], g_diff, rtol=1e-9, atol=1e-12)
         x2, y2, t2 = poses[1]  # §A.3 written out
-        np.testing.assert_allclose(g_diff, 2 * 0.5 * np.array(
-            [x1 + x2, y1 - y2, lam * wrap(t1 + t2 + math.pi)]), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            g_diff,
+            2 * 0.5 * np.array([x1 + x2, y1 - y2, lam * wrap(t1 + t2 + math.pi)]),
+            rtol=1e-9,
+            atol=1e-12,
+        )
         np.testing.assert_array_equal(diff.goal_term(1, poses)[1], frozen.goal_term(1, poses)[1])
 
 
@@ -363,6 +408,7 @@ def test_differentiated_goal_gradient_is_the_derivative_of_gamma():
             moved = poses.copy()
             moved[0] = p
             return nav.goal_term(0, moved)[0]
+
         numeric = central_difference(gamma_of, poses[0], step=1e-6)
         assert_gradient_matches(nav.goal_term(0, poses)[1], numeric, rtol=1e-7)
 
@@ -371,8 +417,9 @@ def test_general_formation_gradient_is_differentiated_through_the_matrix():
     # §A.3 general formation: grad_l = 2 Kc M^T Lambda <p_df(p_l) - p_f>, M not diagonal
     matrix = np.array([[0.6, -0.8, 0.1], [0.8, 0.6, -0.2], [0.3, 0.0, 1.0]])
     formation = Formation(0, matrix, np.array([-0.3, 0.2, 0.5]))
-    nav = NonholonomicNavigation(NonholonomicParams(k=4.0, Kc=0.7), [GOAL, None],
-                                 [None, formation], OBSTACLES)
+    nav = NonholonomicNavigation(
+        NonholonomicParams(k=4.0, Kc=0.7), [GOAL, None], [None, formation], OBSTACLES
+    )
     rng = np.random.default_rng(29)
     for _ in range(30):
         poses = random_state(rng, nav, 0, near_fraction=0.0)
@@ -389,6 +436,7 @@ def test_general_formation_gradient_is_differentiated_through_the_matrix():
             moved = poses.copy()
             moved[0] = p
             return nav.goal_term(0, moved)[0]
+
         numeric = central_difference(gamma_of, poses[0], step=1e-6)
         assert_gradient_matches(expected, numeric, rtol=1e-7)
 
@@ -396,20 +444,26 @@ def test_general_formation_gradient_is_differentiated_through_the_matrix():
 def test_an_agent_leading_two_followers_carries_both_formation_terms():
     params = NonholonomicParams(Kc=0.3)
     shift = Formation(0, np.eye(3), np.array([0.0, -0.4, 0.0]))
-    nav = NonholonomicNavigation(params, [GOAL, None, None],
-                                 [None, Formation.mirror_y_axis(0), shift])
+    nav = NonholonomicNavigation(
+        params, [GOAL, None, None], [None, Formation.mirror_y_axis(0), shift]
+    )
     poses = np.array([[0.4, 0.5, -2.0], [-0.3, 0.6, 0.5], [0.5, 0.0, -1.5]])
     d1 = nav.goal(1, poses) - poses[1]
     d2 = nav.goal(2, poses) - poses[2]
     e = poses[0] - GOAL
     lam = params.lam
-    expected = (e[0]**2 + e[1]**2 + lam * wrap(e[2])**2
-                + 0.3 * (d1[0]**2 + d1[1]**2 + lam * wrap(d1[2])**2)
-                + 0.3 * (d2[0]**2 + d2[1]**2 + lam * wrap(d2[2])**2))
+    expected = (
+        e[0] ** 2
+        + e[1] ** 2
+        + lam * wrap(e[2]) ** 2
+        + 0.3 * (d1[0] ** 2 + d1[1] ** 2 + lam * wrap(d1[2]) ** 2)
+        + 0.3 * (d2[0] ** 2 + d2[1] ** 2 + lam * wrap(d2[2]) ** 2)
+    )
     assert nav.goal_term(0, poses)[0] == pytest.approx(expected, rel=1e-14)
 
 
 # -- law (7) and its singular points (§A.7, §A.8) -------------------------------------------------
+
 
 def single_agent(goal=(0.0, 0.0, 0.0), obstacles=()):
     return NonholonomicNavigation(NonholonomicParams(), [goal], [None], obstacles, names=["solo"])
@@ -466,13 +520,15 @@ def test_switch_takes_the_branch_whose_own_phi_rate_is_negative(diff):
             c = nav.control(i, poses)
             theta = poses[i, 2]
             z_val = p.Ku * (c.gradient[0] ** 2 + c.gradient[1] ** 2) + p.Kz * float(
-                np.sum((poses[i, :2] - nav.goal(i, poses)[:2]) ** 2))
+                np.sum((poses[i, :2] - nav.goal(i, poses)[:2]) ** 2)
+            )
             omega_track = p.Komega * wrap(c.theta_nh - theta)
             own_rate = c.S * c.u + c.gradient[2] * c.omega
             assert c.S == pytest.approx(c.gradient[:2] @ [math.cos(theta), math.sin(theta)])
             assert c.u == pytest.approx(-z_val if c.S >= 0 else z_val, rel=1e-12)  # (7a)
-            assert c.Delta == pytest.approx(c.S * c.u + c.gradient[2] * omega_track,
-                                            rel=1e-12, abs=1e-300)
+            assert c.Delta == pytest.approx(
+                c.S * c.u + c.gradient[2] * omega_track, rel=1e-12, abs=1e-300
+            )
             assert c.branch == ("track" if c.Delta < 0 else "descend")
             if c.branch == "track":
                 tracked += 1
@@ -498,8 +554,10 @@ def test_own_phi_rate_matches_a_difference_along_the_unicycle_motion():
             moved = poses.copy()
             moved[i] += s[0] * velocity
             return nav.evaluate(i, moved).phi
-        coarse, fine = (central_difference(phi_along, np.zeros(1), step=h)[0]
-                        for h in (2 * tau, tau))
+
+        coarse, fine = (
+            central_difference(phi_along, np.zeros(1), step=h)[0] for h in (2 * tau, tau)
+        )
         rate = (4 * fine - coarse) / 3
         predicted = c.S * c.u + c.gradient[2] * c.omega
         assert rate == pytest.approx(predicted, rel=1e-5, abs=1e-9) and predicted <= 0.0
@@ -513,8 +571,12 @@ def simulate(nav, poses, duration, max_step=1e-3, max_disp=1e-3, max_rot=1e-2):
         controls = nav.controls(table)
         speed = float(np.max(np.abs(controls[:, 0])))
         rate = float(np.max(np.abs(controls[:, 1])))
-        dt = min(duration - t, max_step, max_disp / speed if speed > 0 else max_step,
-                 max_rot / rate if rate > 0 else max_step)
+        dt = min(
+            duration - t,
+            max_step,
+            max_disp / speed if speed > 0 else max_step,
+            max_rot / rate if rate > 0 else max_step,
+        )
         for row, (u, omega) in zip(table, controls.tolist(), strict=True):
             theta = row[2]
             row[0] += dt * u * math.cos(theta)
@@ -524,8 +586,9 @@ def simulate(nav, poses, duration, max_step=1e-3, max_disp=1e-3, max_rot=1e-2):
     return np.array(table)
 
 
-@pytest.mark.parametrize("obstacles", [(), (CircleObstacle(np.zeros(2), R),)],
-                         ids=["A1 no obstacle", "A2 object in G"])
+@pytest.mark.parametrize(
+    "obstacles", [(), (CircleObstacle(np.zeros(2), R),)], ids=["A1 no obstacle", "A2 object in G"]
+)
 def test_seed_scenario_converges_to_1cm_and_0_05rad_by_T60(obstacles):
     # §A.9 with Kc = 0.1, eps_nh = 1e-5 (§E); §V-A reports e1 = 2.6 mm (A1), 2.8 mm (A2)
     nav = make_nav(kc=0.1, obstacles=obstacles)
@@ -538,16 +601,26 @@ def test_seed_scenario_converges_to_1cm_and_0_05rad_by_T60(obstacles):
 
 # -- validation --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize(("kwargs", "message"), [
-    ({"k": 1.0}, "NonholonomicParams.k = 1.0: expected a finite number > 1"),
-    ({"h": 0.0}, "NonholonomicParams.h = 0.0: expected a finite number > 0"),
-    ({"lam": float("nan")}, "NonholonomicParams.lam = nan: expected a finite number > 0"),
-    ({"eps_nh": -1e-5}, "NonholonomicParams.eps_nh = -1e-05: expected a finite number > 0"),
-    ({"Ku": -1}, "NonholonomicParams.Ku = -1: expected a finite number >= 0"),
-    ({"Komega": float("inf")}, "NonholonomicParams.Komega = inf: expected a finite number >= 0"),
-    ({"Kc": "0.1"}, "NonholonomicParams.Kc = '0.1': expected a finite number >= 0"),
-    ({"diff_c_through_q": 1}, "NonholonomicParams.diff_c_through_q = 1: expected True or False"),
-])
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"k": 1.0}, "NonholonomicParams.k = 1.0: expected a finite number > 1"),
+        ({"h": 0.0}, "NonholonomicParams.h = 0.0: expected a finite number > 0"),
+        ({"lam": float("nan")}, "NonholonomicParams.lam = nan: expected a finite number > 0"),
+        ({"eps_nh": -1e-5}, "NonholonomicParams.eps_nh = -1e-05: expected a finite number > 0"),
+        ({"Ku": -1}, "NonholonomicParams.Ku = -1: expected a finite number >= 0"),
+        (
+            {"Komega": float("inf")},
+            "NonholonomicParams.Komega = inf: expected a finite number >= 0",
+        ),
+        ({"Kc": "0.1"}, "NonholonomicParams.Kc = '0.1': expected a finite number >= 0"),
+        (
+            {"diff_c_through_q": 1},
+            "NonholonomicParams.diff_c_through_q = 1: expected True or False",
+        ),
+    ],
+)
 def test_bad_parameters_are_named_with_value_and_expectation(kwargs, message):
     with pytest.raises(InvalidParameter) as info:
         NonholonomicParams(**kwargs)
@@ -561,20 +634,39 @@ def test_params_read_the_scenario_spelling_lambda():
         NonholonomicParams.from_mapping({"kappa": 3})
 
 
-@pytest.mark.parametrize(("goals", "formations", "message"), [
-    ([GOAL, GOAL], [None, Formation.mirror_y_axis(0)],
-     r"agent 'follower': got both goal = \[0.1, 0.0, -3.14\d*\] and a formation: expected "
-     "exactly one of a static goal"),
-    ([GOAL, None], [None, None], "agent 'follower': got neither a goal nor a formation"),
-    ([GOAL, None], [None, Formation.mirror_y_axis(1)],
-     r"agent 'follower': formation leader = 1: expected the index of another agent "
-     r"\(0..1, not 1\)"),
-    ([GOAL, None], [None, Formation.mirror_y_axis(2)], "agent 'follower': formation leader = 2"),
-    ([None, None], [Formation.mirror_y_axis(1), Formation.mirror_y_axis(0)],
-     "formations form a cycle 'leader' -> 'follower' -> 'leader'"),
-    ([[0.1, 0.0], None], [None, Formation.mirror_y_axis(0)],
-     r"agent 'leader': goal = \[0.1, 0.0\]: expected 3 finite numbers"),
-])
+@pytest.mark.parametrize(
+    ("goals", "formations", "message"),
+    [
+        (
+            [GOAL, GOAL],
+            [None, Formation.mirror_y_axis(0)],
+            r"agent 'follower': got both goal = \[0.1, 0.0, -3.14\d*\] and a formation: expected "
+            "exactly one of a static goal",
+        ),
+        ([GOAL, None], [None, None], "agent 'follower': got neither a goal nor a formation"),
+        (
+            [GOAL, None],
+            [None, Formation.mirror_y_axis(1)],
+            r"agent 'follower': formation leader = 1: expected the index of another agent "
+            r"\(0..1, not 1\)",
+        ),
+        (
+            [GOAL, None],
+            [None, Formation.mirror_y_axis(2)],
+            "agent 'follower': formation leader = 2",
+        ),
+        (
+            [None, None],
+            [Formation.mirror_y_axis(1), Formation.mirror_y_axis(0)],
+            "formations form a cycle 'leader' -> 'follower' -> 'leader'",
+        ),
+        (
+            [[0.1, 0.0], None],
+            [None, Formation.mirror_y_axis(0)],
+            r"agent 'leader': goal = \[0.1, 0.0\]: expected 3 finite numbers",
+        ),
+    ],
+)
 def test_malformed_agents_are_named(goals, formations, message):
     with pytest.raises(InvalidParameter, match=message):
         NonholonomicNavigation(NonholonomicParams(), goals, formations, names=NAMES)

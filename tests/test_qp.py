@@ -62,17 +62,24 @@ def make_stack(case: RobotCase, q, alpha=0.5, posture_reference=None, posture_co
     for hand in case.hands:
         plane = work_plane(configuration, hand)
         stack.twists.append(PlanarTwistTask(hand.frame, hand.heading_axis, plane))
-        stack.holds.append(PlaneHoldTask.from_configuration(configuration, hand.frame, plane,
-                                                            gain=5.0))
+        stack.holds.append(
+            PlaneHoldTask.from_configuration(configuration, hand.frame, plane, gain=5.0)
+        )
         for tip in hand.tips:
             # planar: rows f_x, f_y, f_n; 3-D fingers have no rigid normal: weight it lightly
             normal_cost = 100.0 if case.finger_model == "planar" else 0.0
-            stack.tips.append(FingertipTask(hand.frame, tip, hand.plane_x, hand.plane_y,
-                                            cost=100.0, normal_cost=normal_cost))
+            stack.tips.append(
+                FingertipTask(
+                    hand.frame, tip, hand.plane_x, hand.plane_y, cost=100.0, normal_cost=normal_cost
+                )
+            )
     if posture_reference is not None:
         stack.posture = PostureTask(posture_reference, cost=posture_cost, gain=1.0)
-    stack.limits = [JointLimits(model), finger_limits(case, alpha=alpha, start=configuration),
-                    HandSeparation(case.hands[0].frame, case.hands[1].frame, 0.1, alpha=alpha)]
+    stack.limits = [
+        JointLimits(model),
+        finger_limits(case, alpha=alpha, start=configuration),
+        HandSeparation(case.hands[0].frame, case.hands[1].frame, 0.1, alpha=alpha),
+    ]
     return stack
 
 
@@ -80,8 +87,14 @@ def tracking_error(stack: Stack, velocity) -> float:
     """Worst |J qdot - v*| over the tracked rows (the rows with a positive cost)."""
     configuration = stack.configuration
     return max(
-        float(np.max(np.abs(task.compute_jacobian(configuration) @ velocity
-                            - task.compute_target_velocity(configuration))[task.cost > 0]))
+        float(
+            np.max(
+                np.abs(
+                    task.compute_jacobian(configuration) @ velocity
+                    - task.compute_target_velocity(configuration)
+                )[task.cost > 0]
+            )
+        )
         for task in stack.tasks
     )
 
@@ -132,8 +145,9 @@ def test_with_the_only_task_already_met_the_velocity_is_zero():
     case = INLINE_CASES[0]
     q = inline_start(case.model)
     configuration = Configuration(case.model, q=q)
-    result = solve_ik(configuration, [PostureTask(q, cost=1.0)], [JointLimits(case.model)], DT,
-                      solver="daqp")
+    result = solve_ik(
+        configuration, [PostureTask(q, cost=1.0)], [JointLimits(case.model)], DT, solver="daqp"
+    )
     assert result.status == "optimal" and np.max(np.abs(result.velocity)) < 1e-12
 
 
@@ -167,8 +181,7 @@ def test_an_infeasible_tick_falls_back_to_the_relaxed_problem(solver):
 def test_when_every_solve_fails_the_command_is_zero_and_says_why():
     case = INLINE_CASES[0]
     stack = infeasible_stack(case)
-    result = solve_ik(stack.configuration, stack.tasks, stack.limits, DT, solver="osqp",
-                      max_iter=1)
+    result = solve_ik(stack.configuration, stack.tasks, stack.limits, DT, solver="osqp", max_iter=1)
     assert result.status == "zero" and np.array_equal(result.velocity, np.zeros(case.model.nv))
     assert "osqp found no solution" in result.info.reason
     assert "relaxed problem" in result.info.reason
@@ -224,8 +237,13 @@ def closed_loop(case: RobotCase, solver: str, runs: int, ticks: int, seed: int) 
         rng = np.random.default_rng(seed + run)
         q0 = inline_start(model)
         beyond = np.where(rng.random(model.nq) < 0.5, upper + 1.0, lower - 1.0)
-        stack = make_stack(case, q0, alpha=rng.uniform(0.2, 1.0), posture_reference=beyond,
-                           posture_cost=rng.choice([1e-4, 1e-2, 1.0]))
+        stack = make_stack(
+            case,
+            q0,
+            alpha=rng.uniform(0.2, 1.0),
+            posture_reference=beyond,
+            posture_cost=rng.choice([1e-4, 1e-2, 1.0]),
+        )
         configuration = stack.configuration
         for tick in range(ticks):
             if tick % 20 == 0:
@@ -241,18 +259,22 @@ def closed_loop(case: RobotCase, solver: str, runs: int, ticks: int, seed: int) 
             stats.scaled += result.info.scale < 1.0
             stats.times.append(result.info.solve_time)
             q = result.q_next
-            stats.worst_joint = min(stats.worst_joint, float(np.min(q - lower)),
-                                    float(np.min(upper - q)))
+            stats.worst_joint = min(
+                stats.worst_joint, float(np.min(q - lower)), float(np.min(upper - q))
+            )
             configuration.update(q)
             fingers = stack.limits[1].compute_margins(configuration)
             joints = stack.limits[0].compute_margins(configuration)
-            stats.finger_min = fingers if stats.finger_min is None else np.minimum(
-                stats.finger_min, fingers)
-            stats.joint_min = joints if stats.joint_min is None else np.minimum(
-                stats.joint_min, joints)
+            stats.finger_min = (
+                fingers if stats.finger_min is None else np.minimum(stats.finger_min, fingers)
+            )
+            stats.joint_min = (
+                joints if stats.joint_min is None else np.minimum(stats.joint_min, joints)
+            )
             stats.worst_finger = min(stats.worst_finger, float(np.min(fingers)))
             stats.worst_separation = min(
-                stats.worst_separation, float(stack.limits[2].compute_margins(configuration)[0]))
+                stats.worst_separation, float(stack.limits[2].compute_margins(configuration)[0])
+            )
     return stats
 
 
@@ -270,12 +292,14 @@ def test_random_closed_loops_never_leave_the_joint_limits_or_the_sectors(
     offsets = make_stack(case, inline_start(case.model)).limits[1].offsets
     touched_fingers = stats.finger_min <= 2.0 * offsets
     touched_joints = stats.joint_min <= 1e-6
-    print(f"\n{case_name} {solver}: {stats.ticks} ticks, relaxed {stats.relaxed}, "
-          f"zero {stats.zero}, scaled {stats.scaled}, worst joint margin {stats.worst_joint:.3g}, "
-          f"worst finger margin {stats.worst_finger:.3g}, worst separation "
-          f"{stats.worst_separation:.3g}, solve {1e6 * np.mean(stats.times):.0f} us, "
-          f"finger rows reached {touched_fingers.sum()}/{touched_fingers.size}, joint limits "
-          f"reached {touched_joints.sum()}/{touched_joints.size}")
+    print(
+        f"\n{case_name} {solver}: {stats.ticks} ticks, relaxed {stats.relaxed}, "
+        f"zero {stats.zero}, scaled {stats.scaled}, worst joint margin {stats.worst_joint:.3g}, "
+        f"worst finger margin {stats.worst_finger:.3g}, worst separation "
+        f"{stats.worst_separation:.3g}, solve {1e6 * np.mean(stats.times):.0f} us, "
+        f"finger rows reached {touched_fingers.sum()}/{touched_fingers.size}, joint limits "
+        f"reached {touched_joints.sum()}/{touched_joints.size}"
+    )
     assert stats.worst_joint >= 0.0  # exact, not merely to 1e-9
     assert stats.worst_finger >= 0.0 and stats.worst_separation >= 0.0
     assert stats.zero <= stats.ticks // 100

@@ -23,11 +23,20 @@ from dualnav.robot_models.description import WorkPlane
 from dualnav.viz import meshcat_viewer as mv
 
 OBSTACLE = "\n[[obstacles]]\ncenter = [0.0, -0.12]\nradius = 0.03\n"
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                  "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--enable-unsafe-swiftshader",
-                  "--use-angle=swiftshader", "--window-size=800,600",
-                  "--virtual-time-budget=4000"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--window-size=800,600",
+    "--virtual-time-budget=4000",
+]
 # The URDF's arm material "blue" (0.15 0.35 0.75) and "dark_grey" (0.25 0.25 0.28), shaded.
 ARM_HUE_DEG = (205.0, 235.0)
 
@@ -46,8 +55,10 @@ def _commands(html: str) -> list[dict]:
 
 
 def test_importing_viz_loads_neither_meshcat_nor_matplotlib():
-    code = ("import sys, dualnav.viz; "
-            "print(sorted(m for m in ('meshcat', 'matplotlib') if m in sys.modules))")
+    code = (
+        "import sys, dualnav.viz; "
+        "print(sorted(m for m in ('meshcat', 'matplotlib') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -86,8 +97,11 @@ def test_cone_mesh_lies_on_the_shell_inside_the_cone():
 
 
 def test_pose_in_plane_points_y_along_the_heading():
-    plane = WorkPlane(origin=np.array([0.6, 0.0, 1.0]), x_axis=np.array([0.0, 1.0, 0.0]),
-                      y_axis=np.array([-1.0, 0.0, 0.0]))
+    plane = WorkPlane(
+        origin=np.array([0.6, 0.0, 1.0]),
+        x_axis=np.array([0.0, 1.0, 0.0]),
+        y_axis=np.array([-1.0, 0.0, 0.0]),
+    )
     transform = mv.pose_in_plane(plane, 0.1, 0.2, 0.5)
     rotation = transform[:3, :3]
     assert np.allclose(rotation.T @ rotation, np.eye(3)) and np.linalg.det(rotation) > 0
@@ -129,8 +143,11 @@ def test_live_viewer_serves_on_loopback_and_checks_q(run):
             viewer.display(np.zeros(3))
         viewer.draw_scene(run)
         commands = _commands(viewer.static_html())
-        goal = next(c for c in commands if c["type"] == "set_transform"
-                    and c["path"] == "/meshcat/dualnav/goals/right")
+        goal = next(
+            c
+            for c in commands
+            if c["type"] == "set_transform" and c["path"] == "/meshcat/dualnav/goals/right"
+        )
         expected = mv.pose_in_plane(run.controller.plane, *run.ticks[-1].hand_goals[1])
         assert np.allclose(np.reshape(goal["matrix"], (4, 4)).T, expected, atol=1e-6)
         viewer.draw_scene(run.controller)
@@ -146,8 +163,11 @@ def test_animation_moves_the_sectors_with_their_hand_frames(run):
         animation = viewer.animation(run, fps=30.0)
     indices = mv.subsample_indices(run.times, 30.0)
     for hand in ctrl.hands:
-        clip = next(c for p, c in animation.clips.items()
-                    if p.lower() == f"/meshcat/dualnav/hands/{hand.name}")
+        clip = next(
+            c
+            for p, c in animation.clips.items()
+            if p.lower() == f"/meshcat/dualnav/hands/{hand.name}"
+        )
         keys = clip.tracks["position"]
         assert keys.frames == list(range(len(indices)))
         for k, i in enumerate(indices):
@@ -159,12 +179,17 @@ def test_page_holds_the_scene_and_one_key_per_frame(run, tmp_path):
     path = mv.record_animation(run, tmp_path / "animation.html", fps=30.0)
     commands = _commands(path.read_text(encoding="utf-8"))
     objects = {c["path"] for c in commands if c["type"] == "set_object"}
-    for expected in ("/meshcat/dualnav/work_plane", "/meshcat/dualnav/goals/left/arrow",
-                     "/meshcat/dualnav/obstacles/0", "/meshcat/dualnav/paths/right",
-                     "/meshcat/dualnav/hands/left/thumb/sector"):
+    for expected in (
+        "/meshcat/dualnav/work_plane",
+        "/meshcat/dualnav/goals/left/arrow",
+        "/meshcat/dualnav/obstacles/0",
+        "/meshcat/dualnav/paths/right",
+        "/meshcat/dualnav/hands/left/thumb/sector",
+    ):
         assert expected in objects
     assert sum(p.startswith("/meshcat/pinocchio/visuals/") for p in objects) == len(
-        run.controller.robot.visual_model.geometryObjects)
+        run.controller.robot.visual_model.geometryObjects
+    )
     (animation,) = [c for c in commands if c["type"] == "set_animation"]
     clips = {a["path"]: a["clip"] for a in animation["animations"]}
     n_frames = len(mv.subsample_indices(run.times, 30.0))
@@ -179,9 +204,18 @@ def _render(html: Path, out: Path) -> np.ndarray:
     if chromium is None:
         pytest.fail("chromium is not installed: `apt-get install -y chromium` (.ci/run does it)")
     with tempfile.TemporaryDirectory() as profile:
-        subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-                        f"--screenshot={out}", html.as_uri()], capture_output=True, timeout=60,
-                       check=True)
+        subprocess.run(
+            [
+                chromium,
+                *CHROMIUM_FLAGS,
+                f"--user-data-dir={profile}",
+                f"--screenshot={out}",
+                html.as_uri(),
+            ],
+            capture_output=True,
+            timeout=60,
+            check=True,
+        )
     return imread(out)[:, :, :3]
 
 
@@ -194,8 +228,11 @@ def _figures(image: np.ndarray) -> dict[str, float]:
     hue, saturation, value = 360.0 * hsv[..., 0], hsv[..., 1], hsv[..., 2]
     return {
         "off": float((np.max(np.abs(image - np.array(mv.BACKGROUND_RGB)), axis=2) > 0.04).mean()),
-        "blue": float(((hue > ARM_HUE_DEG[0]) & (hue < ARM_HUE_DEG[1]) & (saturation > 0.5)
-                       & (value > 0.3)).mean()),
+        "blue": float(
+            (
+                (hue > ARM_HUE_DEG[0]) & (hue < ARM_HUE_DEG[1]) & (saturation > 0.5) & (value > 0.3)
+            ).mean()
+        ),
         "dark": float(((saturation < 0.25) & (value < 0.4)).mean()),
     }
 

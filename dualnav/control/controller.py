@@ -409,7 +409,7 @@ class Controller:
         )
         self._finger_targets = np.zeros((len(tip_frames), 3))
         self.posture_task = PostureTask(self.q0, cost=max(sc.qp["posture_weight"], 0.0))
-        self.tasks = [*self.twist_tasks, *self.hold_tasks]
+        self.tasks: list[Any] = [*self.twist_tasks, *self.hold_tasks]
         if self.finger_task is not None:
             self.tasks.append(self.finger_task)
         if sc.qp["posture_weight"] > 0:

@@ -43,9 +43,14 @@ class PlaneLike(Protocol):
     :class:`dualnav.robot_models.description.WorkPlane` is one.
     """
 
-    origin: FloatArray | None
-    x_axis: FloatArray
-    y_axis: FloatArray
+    @property
+    def origin(self) -> FloatArray | None: ...  # noqa: D102 - read-only members
+
+    @property
+    def x_axis(self) -> FloatArray: ...  # noqa: D102
+
+    @property
+    def y_axis(self) -> FloatArray: ...  # noqa: D102
 
 
 class PlaneAxes(NamedTuple):

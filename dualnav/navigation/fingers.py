@@ -246,7 +246,8 @@ class FingerLaw:
             raise InvalidParameter(
                 f"position of finger {self.names[j]} = {other!r}: expected finite numbers [m]"
             )
-        distance = math.sqrt(max(factor + self._s2, 0.0))
+        spacing2 = 0.0 if self._s2 is None else self._s2  # set: a spacing factor failed
+        distance = math.sqrt(max(factor + spacing2, 0.0))
         raise ConstraintViolation(
             self._snames[i][j],
             factor,

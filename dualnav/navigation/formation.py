@@ -37,9 +37,7 @@ class Formation:
     leader: int
     matrix: FloatArray
     offset: FloatArray
-    _rows: tuple[tuple[float, float, float], ...] = field(
-        init=False, repr=False, compare=False
-    )
+    _rows: tuple[tuple[float, float, float], ...] = field(init=False, repr=False, compare=False)
     _b: tuple[float, float, float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

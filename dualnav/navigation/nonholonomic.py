@@ -95,8 +95,11 @@ class NonholonomicNavigation:
         for i, (goal, form) in enumerate(zip(goals, formations, strict=True)):
             who = f"agent '{self._names[i]}'"
             if (goal is None) == (form is None):
-                got = "neither a goal nor a formation" if goal is None else (
-                    f"both goal = {np.asarray(goal).tolist()} and a formation")
+                got = (
+                    "neither a goal nor a formation"
+                    if goal is None
+                    else (f"both goal = {np.asarray(goal).tolist()} and a formation")
+                )
                 raise InvalidParameter(
                     f"{who}: got {got}: expected exactly one of a static goal [x, y, theta] "
                     "or a Formation"
@@ -138,12 +141,19 @@ class NonholonomicNavigation:
             self._factor_names.append(
                 [f"pseudo-obstacle H of agent '{name}'"]
                 + [f"agent pair '{name}'-'{self._names[j]}'" for j in others]
-                + [f"obstacle {o} (center ({obs.center[0]:g}, {obs.center[1]:g}), radius "
-                   f"{obs.radius:g}) for agent '{name}'" for o, obs in enumerate(self._obstacles)]
+                + [
+                    f"obstacle {o} (center ({obs.center[0]:g}, {obs.center[1]:g}), radius "
+                    f"{obs.radius:g}) for agent '{name}'"
+                    for o, obs in enumerate(self._obstacles)
+                ]
             )
             self._pairs.append([(j, (self._radii[i] + self._radii[j]) ** 2) for j in others])
-            self._obs.append([(float(obs.center[0]), float(obs.center[1]),
-                               (obs.radius + self._radii[i]) ** 2) for obs in self._obstacles])
+            self._obs.append(
+                [
+                    (float(obs.center[0]), float(obs.center[1]), (obs.radius + self._radii[i]) ** 2)
+                    for obs in self._obstacles
+                ]
+            )
 
     @property
     def n_agents(self) -> int:
@@ -203,8 +213,9 @@ class NonholonomicNavigation:
         gamma, dx, dy, dth, goal = self._goal_parts(i, table)
         values, gxs, gys, _ = self._factor_parts(i, table, goal, check=True)
         grads = [np.array([gx, gy, 0.0]) for gx, gy in zip(gxs, gys, strict=True)]
-        return navigation_function(gamma, np.array([dx, dy, dth]), values, grads,
-                                   self.params.k, self._factor_names[i])
+        return navigation_function(
+            gamma, np.array([dx, dy, dth]), values, grads, self.params.k, self._factor_names[i]
+        )
 
     def control(self, i: int, poses: ArrayLike) -> NonholonomicControl:
         r"""Law (7) for agent ``i`` (EQUATIONS.md §A.7, singular points §A.8).
@@ -227,8 +238,9 @@ class NonholonomicNavigation:
         """
         i, table = self._index(i), self._table(poses)
         u, omega, phi, gx, gy, gth, s_val, delta, theta_nh, branch = self._law(i, table)
-        return NonholonomicControl(u, omega, phi, np.array([gx, gy, gth]), s_val, delta,
-                                   theta_nh, branch)
+        return NonholonomicControl(
+            u, omega, phi, np.array([gx, gy, gth]), s_val, delta, theta_nh, branch
+        )
 
     def controls(self, poses: ArrayLike) -> FloatArray:
         """Law (7) for every agent: rows ``[u_i [m/s], omega_i [rad/s]]``, shape ``(N, 2)``."""
@@ -278,8 +290,15 @@ class NonholonomicNavigation:
         # phi = gamma c loses |ln gamma| ulps and can exceed 1 by 1e-14 where gamma^k >> B; there
         # phi = exp((a - L)/k) = (1 + B/gamma^k)^(-1/k) is accurate and <= 1 by construction.
         phi = math.exp((a - big_l) / k) if a >= log_b else gamma * c
-        return (phi, c * (one_minus_w * dgx - t * sx), c * (one_minus_w * dgy - t * sy),
-                c * one_minus_w * dgth, ex, ey, eta)
+        return (
+            phi,
+            c * (one_minus_w * dgx - t * sx),
+            c * (one_minus_w * dgy - t * sy),
+            c * one_minus_w * dgth,
+            ex,
+            ey,
+            eta,
+        )
 
     def _goal_of(self, i: int, table: list[list[float]]) -> tuple[float, float, float]:
         form = self._formations[i]
@@ -315,9 +334,14 @@ class NonholonomicNavigation:
             )
         return gamma, dx, dy, dth, goal
 
-    def _factor_parts(self, i: int, table: list[list[float]], goal: tuple[float, float, float],
-                      check: bool, logs: bool = False) -> tuple[list[float], list[float],
-                                                               list[float], float]:
+    def _factor_parts(
+        self,
+        i: int,
+        table: list[list[float]],
+        goal: tuple[float, float, float],
+        check: bool,
+        logs: bool = False,
+    ) -> tuple[list[float], list[float], list[float], float]:
         r"""Factors (or their logs) and gradients :math:`\nabla_{q_i}b_m` (§A.4, §A.5), and η."""
         p = self.params
         x, y = table[i][0], table[i][1]
@@ -338,8 +362,11 @@ class NonholonomicNavigation:
         if check or logs:
             for m, b in enumerate(values):
                 if not b > 0.0:
-                    raise ConstraintViolation(self._factor_names[i][m], b,
-                                              f"agent '{self._names[i]}' at ({x:.9g}, {y:.9g})")
+                    raise ConstraintViolation(
+                        self._factor_names[i][m],
+                        b,
+                        f"agent '{self._names[i]}' at ({x:.9g}, {y:.9g})",
+                    )
                 if logs:
                     values[m] = math.log(b)
         return values, gxs, gys, eta
@@ -347,8 +374,10 @@ class NonholonomicNavigation:
     # -- input checks ------------------------------------------------------------------------
 
     def _index(self, i: int) -> int:
-        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not (
-            0 <= i < len(self._names)
+        if (
+            isinstance(i, bool)
+            or not isinstance(i, (int, np.integer))
+            or not (0 <= i < len(self._names))
         ):
             raise InvalidParameter(
                 f"agent index = {i!r}: expected an int in 0..{len(self._names) - 1}"
@@ -390,4 +419,3 @@ def _check_radii(radii: Sequence[float] | None, n: int, names: tuple[str, ...]) 
         if not (math.isfinite(r) and r >= 0.0):
             raise InvalidParameter(f"radius of agent '{name}' = {r!r}: expected finite >= 0 [m]")
     return values
-

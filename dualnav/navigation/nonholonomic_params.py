@@ -45,8 +45,7 @@ class NonholonomicParams:
     diff_c_through_q: bool = True
 
     def __post_init__(self) -> None:
-        bounds = {"k": (1.0, "> 1"), "h": (0.0, "> 0"), "lam": (0.0, "> 0"),
-                  "eps_nh": (0.0, "> 0")}
+        bounds = {"k": (1.0, "> 1"), "h": (0.0, "> 0"), "lam": (0.0, "> 0"), "eps_nh": (0.0, "> 0")}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "diff_c_through_q":
@@ -57,9 +56,11 @@ class NonholonomicParams:
                 object.__setattr__(self, f.name, bool(value))
                 continue
             lower, text = bounds.get(f.name, (None, ">= 0"))
-            ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-                value, bool
-            ) and math.isfinite(value)
+            ok = (
+                isinstance(value, (int, float, np.integer, np.floating))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            )
             ok = ok and (value > lower if lower is not None else value >= 0.0)
             if not ok:
                 raise InvalidParameter(

@@ -43,8 +43,10 @@ def _meshcat() -> Any:
         import meshcat.geometry
         from pinocchio.visualize import MeshcatVisualizer
     except ImportError as exc:
-        raise DualnavError(f"the meshcat viewer needs the meshcat package ({exc}); install it "
-                           "with `pip install dualnav[viz]` or `pip install meshcat`") from exc
+        raise DualnavError(
+            f"the meshcat viewer needs the meshcat package ({exc}); install it "
+            "with `pip install dualnav[viz]` or `pip install meshcat`"
+        ) from exc
     return meshcat, MeshcatVisualizer
 
 
@@ -62,8 +64,9 @@ def pose_in_plane(plane: Any, x: float, y: float, theta: float) -> FloatArray:
     return transform
 
 
-def sector_mesh(sector: Any, plane_x: FloatArray, plane_y: FloatArray,
-                n_arc: int = 24) -> tuple[FloatArray, NDArray[np.uint32]]:
+def sector_mesh(
+    sector: Any, plane_x: FloatArray, plane_y: FloatArray, n_arc: int = 24
+) -> tuple[FloatArray, NDArray[np.uint32]]:
     r"""Triangles of a planar allowed set (§B.3) in the hand frame.
 
     The wedge :math:`d_{\min} \le \rho \le d_{\max}`, :math:`|\alpha - \theta_n| \le
@@ -72,19 +75,22 @@ def sector_mesh(sector: Any, plane_x: FloatArray, plane_y: FloatArray,
     Returns:
         vertices ``(2 (n_arc + 1), 3)`` [m] and faces ``(2 n_arc, 3)``.
     """
-    angles = np.linspace(sector.center - sector.half_angle, sector.center + sector.half_angle,
-                         n_arc + 1)
+    angles = np.linspace(
+        sector.center - sector.half_angle, sector.center + sector.half_angle, n_arc + 1
+    )
     rays = np.cos(angles)[:, None] * plane_x + np.sin(angles)[:, None] * plane_y
     vertices = np.vstack([sector.d_min * rays, sector.d_max * rays])
     k = np.arange(n_arc)
     outer = k + n_arc + 1
-    faces = np.vstack([np.column_stack([k, k + 1, outer + 1]),
-                       np.column_stack([k, outer + 1, outer])])
+    faces = np.vstack(
+        [np.column_stack([k, k + 1, outer + 1]), np.column_stack([k, outer + 1, outer])]
+    )
     return vertices, faces.astype(np.uint32)
 
 
-def cone_mesh(cone: Any, n_polar: int = 6,
-              n_azimuth: int = 24) -> tuple[FloatArray, NDArray[np.uint32]]:
+def cone_mesh(
+    cone: Any, n_polar: int = 6, n_azimuth: int = 24
+) -> tuple[FloatArray, NDArray[np.uint32]]:
     r"""Triangles of a 3-D allowed set (§D.4) in the hand frame: two caps and the cone side.
 
     Points :math:`\rho(\cos t\,n + \sin t(\cos p\,u + \sin p\,v))` with
@@ -100,8 +106,9 @@ def cone_mesh(cone: Any, n_polar: int = 6,
     v = np.cross(n, u)
     polar = np.linspace(0.0, cone.half_angle, n_polar + 1)
     azimuth = np.linspace(0.0, 2.0 * math.pi, n_azimuth, endpoint=False)
-    rays = (np.cos(polar)[:, None, None] * n + np.sin(polar)[:, None, None]
-            * (np.cos(azimuth)[None, :, None] * u + np.sin(azimuth)[None, :, None] * v))
+    rays = np.cos(polar)[:, None, None] * n + np.sin(polar)[:, None, None] * (
+        np.cos(azimuth)[None, :, None] * u + np.sin(azimuth)[None, :, None] * v
+    )
     rays = rays.reshape(-1, 3)  # row t, column p -> index t * n_azimuth + p
     vertices = np.vstack([cone.d_min * rays, cone.d_max * rays])
     faces = []
@@ -114,13 +121,16 @@ def cone_mesh(cone: Any, n_polar: int = 6,
             faces += [np.column_stack([a, b, d]), np.column_stack([a, d, c])]
     rim_in, rim_out = n_polar * n_azimuth + p, len(rays) + n_polar * n_azimuth + p
     rim_in_q, rim_out_q = n_polar * n_azimuth + q, len(rays) + n_polar * n_azimuth + q
-    faces += [np.column_stack([rim_in, rim_out, rim_out_q]),
-              np.column_stack([rim_in, rim_out_q, rim_in_q])]
+    faces += [
+        np.column_stack([rim_in, rim_out, rim_out_q]),
+        np.column_stack([rim_in, rim_out_q, rim_in_q]),
+    ]
     return vertices, np.vstack(faces).astype(np.uint32)
 
 
-def ribbon_mesh(points: FloatArray, normal: FloatArray,
-                width: float) -> tuple[FloatArray, NDArray[np.uint32]]:
+def ribbon_mesh(
+    points: FloatArray, normal: FloatArray, width: float
+) -> tuple[FloatArray, NDArray[np.uint32]]:
     """Triangles of a flat band of ``width`` [m] along a polyline ``(N, 3)``, normal to ``normal``.
 
     Returns:
@@ -134,8 +144,9 @@ def ribbon_mesh(points: FloatArray, normal: FloatArray,
     vertices = np.vstack([points - 0.5 * width * side, points + 0.5 * width * side])
     k = np.arange(len(points) - 1)
     n = len(points)
-    faces = np.vstack([np.column_stack([k, k + 1, k + n + 1]),
-                       np.column_stack([k, k + n + 1, k + n])])
+    faces = np.vstack(
+        [np.column_stack([k, k + 1, k + n + 1]), np.column_stack([k, k + n + 1, k + n])]
+    )
     return vertices, faces.astype(np.uint32)
 
 
@@ -179,8 +190,10 @@ class LiveViewer:
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
                 self.vis = meshcat.Visualizer()
         except Exception as exc:
-            raise DualnavError(f"could not start the meshcat server on 127.0.0.1 ({exc}); "
-                               "check that local TCP ports 6000-7000+ can be opened") from exc
+            raise DualnavError(
+                f"could not start the meshcat server on 127.0.0.1 ({exc}); "
+                "check that local TCP ports 6000-7000+ can be opened"
+            ) from exc
         self.robot = robot
         self.visualizer = visualizer_class(robot.model, robot.collision_model, robot.visual_model)
         self.visualizer.initViewer(viewer=self.vis, open=open_browser)
@@ -247,46 +260,62 @@ class LiveViewer:
         self._controller = ctrl
         plane = ctrl.plane
         self.vis[_ROOT].delete()
-        goals = (run.ticks[-1].hand_goals if run is not None and run.ticks
-                 else _controller_goals(ctrl))
-        states = (np.array([t.hand_states for t in run.ticks]).reshape(-1, 3)
-                  if run is not None and run.ticks else ctrl.hand_states0)
+        goals = (
+            run.ticks[-1].hand_goals if run is not None and run.ticks else _controller_goals(ctrl)
+        )
+        states = (
+            np.array([t.hand_states for t in run.ticks]).reshape(-1, 3)
+            if run is not None and run.ticks
+            else ctrl.hand_states0
+        )
         obstacles = list(ctrl.scenario.obstacles)
-        xy = np.vstack([states[:, :2], goals[:, :2]]
-                       + [o.center + o.radius * np.array([[1, 1], [-1, -1]]) for o in obstacles])
+        xy = np.vstack(
+            [states[:, :2], goals[:, :2]]
+            + [o.center + o.radius * np.array([[1, 1], [-1, -1]]) for o in obstacles]
+        )
         low, high = xy.min(axis=0) - 0.08, xy.max(axis=0) + 0.08
         size, middle = high - low, (high + low) / 2
         corners = np.array([[low[0], low[1]], [low[0], high[1]], [high[0], low[1]], high])
         self._scene_points = [np.array([plane_point(plane, c) for c in corners])]
-        self._scene_points += [plane_point(plane, o.center) + 0.1 * np.outer([0, 1], plane.normal)
-                               for o in obstacles]
+        self._scene_points += [
+            plane_point(plane, o.center) + 0.1 * np.outer([0, 1], plane.normal) for o in obstacles
+        ]
         self.vis[f"{_ROOT}/work_plane"].set_object(
             g.Box([float(size[0]), float(size[1]), 0.002]),
-            g.MeshLambertMaterial(color=PLANE_COLOR, opacity=0.35))
-        transform = pose_in_plane(plane, *middle, math.pi / 2)
+            g.MeshLambertMaterial(color=PLANE_COLOR, opacity=0.35),
+        )
+        transform = pose_in_plane(plane, float(middle[0]), float(middle[1]), math.pi / 2)
         transform[:3, 3] -= 0.002 * plane.normal  # just below the plane: paths and goals show
         self.vis[f"{_ROOT}/work_plane"].set_transform(transform)
         for i, hand in enumerate(ctrl.hands):
             color = GOAL_COLORS[i % len(GOAL_COLORS)]
             node = self.vis[f"{_ROOT}/goals/{hand.name}"]
             node["ball"].set_object(g.Sphere(0.015), g.MeshLambertMaterial(color=color))
-            node["arrow"].set_object(g.Cylinder(0.08, radiusTop=0.0, radiusBottom=0.015),
-                                     g.MeshLambertMaterial(color=color))
+            node["arrow"].set_object(
+                g.Cylinder(0.08, radiusTop=0.0, radiusBottom=0.015),
+                g.MeshLambertMaterial(color=color),
+            )
             node["arrow"].set_transform(_translation(np.array([0.0, 0.04, 0.0])))
             if run is not None and len(run.ticks) > 1:  # the hand's path in the plane
                 step = max(1, len(run.ticks) // 400)
-                path = np.array([plane_point(plane, t.hand_states[i]) for t in run.ticks[::step]]
-                                + [plane_point(plane, run.ticks[-1].hand_states[i])])
+                path = np.array(
+                    [plane_point(plane, t.hand_states[i]) for t in run.ticks[::step]]
+                    + [plane_point(plane, run.ticks[-1].hand_states[i])]
+                )
                 self.vis[f"{_ROOT}/paths/{hand.name}"].set_object(
                     g.TriangularMeshGeometry(*ribbon_mesh(path, plane.normal, 0.004)),
-                    g.MeshBasicMaterial(color=color))
+                    g.MeshBasicMaterial(color=color),
+                )
         self.show_goals(goals)
         for k, obstacle in enumerate(obstacles):
             height = 0.1
             node = self.vis[f"{_ROOT}/obstacles/{k}"]
-            node.set_object(g.Cylinder(height, float(obstacle.radius)),
-                            g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.8))
-            transform = pose_in_plane(plane, *obstacle.center, 0.0)
+            node.set_object(
+                g.Cylinder(height, float(obstacle.radius)),
+                g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.8),
+            )
+            cx, cy = obstacle.center
+            transform = pose_in_plane(plane, float(cx), float(cy), 0.0)
             transform[:3, :3] = transform[:3, :3] @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])
             transform[:3, 3] += 0.5 * height * plane.normal  # the cylinder's axis is its y
             node.set_transform(transform)
@@ -297,8 +326,9 @@ class LiveViewer:
                 vertices, faces = cone_mesh(finger.sector)
                 goal = finger.goal
             else:
-                vertices, faces = sector_mesh(finger.sector, hand.finger_plane_x,
-                                              hand.finger_plane_y)
+                vertices, faces = sector_mesh(
+                    finger.sector, hand.finger_plane_x, hand.finger_plane_y
+                )
                 goal = finger.goal[0] * hand.finger_plane_x + finger.goal[1] * hand.finger_plane_y
             node = self.vis[f"{_ROOT}/hands/{hand.name}/{finger.name}"]
             node["sector"].set_object(g.TriangularMeshGeometry(vertices, faces), sector_material)
@@ -324,10 +354,12 @@ class LiveViewer:
         self.vis["/Cameras/default"].set_transform(np.eye(4))
         # the camera lives in a Y-up frame rotated by +90 deg about x: world (x, y, z) is (x, z, -y)
         self.vis["/Cameras/default/rotated/<object>"].set_property(
-            "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+            "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
+        )
 
-    def frame_camera(self, configurations: list[FloatArray], whole_robot: bool = False,
-                     aspect: float = 4.0 / 3.0) -> None:
+    def frame_camera(
+        self, configurations: list[FloatArray], whole_robot: bool = False, aspect: float = 4.0 / 3.0
+    ) -> None:
         r"""Aim the camera so the robot above its hands (or all of it) and the scene fill the view.
 
         The camera looks along ``-VIEW_DIRECTION`` at the centre of the bounding box of the
@@ -343,12 +375,16 @@ class LiveViewer:
         import pinocchio as pin
 
         model, visual = self.robot.model, self.robot.visual_model
-        moving = {model.getJointId(j) for h in self.robot.description.hands
-                  for j in (*h.arm_joints, *(k for f in h.fingers for k in f.joints))}
+        moving = {
+            model.getJointId(j)
+            for h in self.robot.description.hands
+            for j in (*h.arm_joints, *(k for f in h.fingers for k in f.joints))
+        }
         is_arm = np.array([g.parentJoint in moving for g in visual.geometryObjects])
         corners = [_local_corners(g) for g in visual.geometryObjects]
         visual_data = visual.createData()
-        points, arm_points = [], []
+        points: list[FloatArray] = []
+        arm_points: list[FloatArray] = []
         for q in configurations:
             pin.forwardKinematics(model, self._data, np.asarray(q, float))
             pin.updateGeometryPlacements(model, self._data, visual, visual_data)
@@ -368,8 +404,14 @@ class LiveViewer:
         tan_y = math.tan(math.radians(CAMERA_FOV_DEG) / 2)
         relative = cloud - center
         depth = relative @ back
-        distance = float(np.max(np.maximum(depth + np.abs(relative @ right) / (tan_y * aspect),
-                                           depth + np.abs(relative @ up) / tan_y)))
+        distance = float(
+            np.max(
+                np.maximum(
+                    depth + np.abs(relative @ right) / (tan_y * aspect),
+                    depth + np.abs(relative @ up) / tan_y,
+                )
+            )
+        )
         self.look_at(center, center + back * max(1.08 * distance, 0.2))
 
     def play(self, run: Any, realtime: bool = True, fps: float = 30.0) -> None:
