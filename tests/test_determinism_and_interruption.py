@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
-import time
+import threading
 
 import pytest
 
@@ -25,27 +26,63 @@ def test_two_runs_write_identical_bytes(tmp_path, command, name, capsys):
     assert outputs[0] == outputs[1]
 
 
-def _interrupt(args, tmp_path, wait_s):
+def _long_copy(command, name, tmp_path):
+    """The built-in scenario ``name`` with a duration it cannot finish in a test."""
+    text = subprocess.run(
+        [sys.executable, "-m", "dualnav.cli", command, "--print", name],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    text = re.sub(r"(?m)^duration = .*$", "duration = 10000.0", text, count=1)
+    path = tmp_path / f"{name}-long.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _interrupt(command, name, tmp_path):
+    """Start a long run, wait for its first progress line (2 s into the loop), send SIGINT.
+
+    Waiting for the progress line, not a fixed time, makes the test independent of the
+    machine's speed: the run has gathered ticks and cannot have finished.
+    """
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "dualnav.cli", *args, "--out", str(out), "--no-plot"],
+        [
+            sys.executable,
+            "-m",
+            "dualnav.cli",
+            command,
+            str(_long_copy(command, name, tmp_path)),
+            "--out",
+            str(out),
+            "--no-plot",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.time() + 60
-    while not (out / "never").exists() and time.time() < deadline:
-        time.sleep(0.2)
-        if time.time() > deadline - 60 + wait_s:
-            break
+    lines: list[str] = []
+    progress = threading.Event()
+
+    def read_stderr():
+        for line in proc.stderr:
+            lines.append(line)
+            if "elapsed" in line:
+                progress.set()
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    assert progress.wait(timeout=120), "no progress line within 120 s: " + "".join(lines)
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
-    return proc.returncode, out, stdout, stderr
+    stdout = proc.communicate(timeout=120)[0]
+    reader.join(timeout=10)
+    return proc.returncode, out, stdout, "".join(lines)
 
 
-@pytest.mark.parametrize("args, wait_s", [(["simulate", "s1-pass"], 4.0), (["run", "grasp"], 6.0)])
-def test_ctrl_c_writes_partial_outputs_marked_incomplete(tmp_path, args, wait_s):
-    code, out, _, stderr = _interrupt(args, tmp_path, wait_s)
+@pytest.mark.parametrize("command, name", [("simulate", "s1-pass"), ("run", "grasp")])
+def test_ctrl_c_writes_partial_outputs_marked_incomplete(tmp_path, command, name):
+    code, out, _, stderr = _interrupt(command, name, tmp_path)
     assert code == 130, stderr
     assert "Traceback" not in stderr
     metrics = json.loads((out / "metrics.json").read_text())
