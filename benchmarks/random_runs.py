@@ -1,6 +1,11 @@
-"""Random closed-loop runs of the bundled robot: does anything ever break? (issue 6).
+"""Random closed-loop runs of a robot: does anything ever break? (issue 6).
 
-Usage: ``python benchmarks/random_runs.py [--runs N] [--ticks T] [--solver S] [--json PATH]``.
+Usage: ``python benchmarks/random_runs.py [--runs N] [--ticks T] [--solver S] [--robot R]
+[--json PATH]``.
+
+``--robot`` is ``dualnav-bimanual`` (the default; scenario ``grasp``) or
+``alex_psyonic_hands`` (scenario ``alex-enclose``; its fingertips are 3-D agents in cones,
+EQUATIONS.md §D.4, and get random 3-D goals about their cones).
 
 Each run (default 1000 runs of 2000 ticks) starts the ``grasp`` controller from a random
 feasible configuration (the neutral one perturbed, or arm joints drawn uniformly inside
@@ -33,6 +38,8 @@ from dualnav.control.robot_scenario import FingerGoal, HandGoal
 from dualnav.errors import DualnavError
 
 JOINT_TOLERANCE = 1e-9
+#: The built-in scenario each robot's runs start from (laws, gains, QP settings).
+SCENARIOS = {"dualnav-bimanual": "grasp", "alex_psyonic_hands": "alex-enclose"}
 MIRROR = Follow("left", ((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)), (0.0, 0.0, -math.pi))
 
 
@@ -100,11 +107,33 @@ def random_goals(robot: Any, rng: np.random.Generator) -> tuple[dict, dict]:
         for finger in hand.fingers:
             s = finger.sector
             rho = rng.uniform(0.5 * s.d_min, 1.5 * s.d_max)
+            if hand.finger_model == "3d":  # up to twice the cone's half angle off its axis
+                off_axis = math.radians(rng.uniform(0.0, 2.0) * s.half_angle_deg)
+                goal = rho * _tilted(_cone_axis(hand, finger), off_axis, rng)
+                fingers[hand.name][finger.name] = FingerGoal(tuple(goal.tolist()))
+                continue
             angle = math.radians(s.center_deg + rng.uniform(-2.0, 2.0) * s.half_angle_deg)
             fingers[hand.name][finger.name] = FingerGoal(
                 (rho * math.cos(angle), rho * math.sin(angle))
             )
     return hands, fingers
+
+
+def _cone_axis(hand: Any, finger: Any) -> np.ndarray:
+    """A 3-D finger's nominal direction (as the controller takes it), unit, ``(3,)``."""
+    direction = finger.direction
+    if direction is None:
+        c = math.radians(finger.sector.center_deg)
+        direction = math.cos(c) * hand.finger_plane_x + math.sin(c) * hand.finger_plane_y
+    direction = np.asarray(direction, float)
+    return direction / np.linalg.norm(direction)
+
+
+def _tilted(axis: np.ndarray, angle: float, rng: np.random.Generator) -> np.ndarray:
+    """``axis`` turned by ``angle`` [rad] about a random axis normal to it."""
+    normal = np.cross(axis, rng.normal(size=3))
+    normal /= np.linalg.norm(normal)
+    return math.cos(angle) * axis + math.sin(angle) * np.cross(normal, axis)
 
 
 def one_run(robot: Any, base: Any, rng: np.random.Generator, ticks: int, totals: Totals) -> None:
@@ -163,10 +192,11 @@ def random_runs(
     solver: str | None = None,
     seed: int = 0,
     progress: bool = False,
+    robot_name: str = "dualnav-bimanual",
 ) -> Totals:
     """``runs`` random runs of ``ticks`` ticks each; returns the counts."""
-    robot = load_robot("dualnav-bimanual")
-    base = load_robot_scenario("grasp")
+    robot = load_robot(robot_name)
+    base = load_robot_scenario(SCENARIOS[robot_name])
     if solver is not None:
         base = replace(base, solver=solver)
     totals = Totals()
@@ -211,13 +241,17 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--solver", help="QP backend (default: the scenario's, daqp)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--robot", choices=sorted(SCENARIOS), default="dualnav-bimanual")
     parser.add_argument("--json", help="write the counts to this file")
     args = parser.parse_args()
     print(
-        f"# random runs: {args.runs} x {args.ticks} ticks, solver {args.solver or 'daqp'}, "
+        f"# random runs of {args.robot}: {args.runs} x {args.ticks} ticks, "
+        f"solver {args.solver or 'daqp'}, "
         f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}"
     )
-    totals = random_runs(args.runs, args.ticks, args.solver, args.seed, progress=True)
+    totals = random_runs(
+        args.runs, args.ticks, args.solver, args.seed, progress=True, robot_name=args.robot
+    )
     print(format_summary(totals))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:

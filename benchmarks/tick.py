@@ -13,8 +13,9 @@ installed QP solver. In the same run:
   (``ConfigurationLimit`` and ``VelocityLimit``), for each solver pink can use; the timed
   part is ``configuration.update(q)``, ``solve_ik`` and ``integrate``; targets move along
   a small circle, set outside the timed part;
-* the stages of our tick timed separately on the same loop: measure the agent states,
-  evaluate the laws, build the QP, solve it, integrate (with the safety step);
+* the stages of our tick timed separately on the same loop, with the controller's own
+  methods: the hands (measure, law, twist targets), the fingertips (measure, law (12),
+  targets), build the QP, solve it, integrate (with the safety step);
 * the default solver again with the garbage collector disabled in its timed loop;
 * the slope of the median tick against the number of fingertip agents (alex with 1 to 5
   fingers per hand).
@@ -199,7 +200,7 @@ class DualnavLoop:
 class StageLoop:
     """The stages of a tick timed one by one, along the controller's own closed loop."""
 
-    STAGES = ("measure", "laws", "build QP", "solve", "integrate")
+    STAGES = ("hands", "fingers", "build QP", "solve", "integrate")
 
     def __init__(self, robot: Any, name: str) -> None:
         text = scenario_text(robot, name, DEFAULT_SOLVER)
@@ -215,18 +216,13 @@ class StageLoop:
         config, dt, clock = controller.configuration, controller.dt, time.perf_counter
         damping = controller.scenario.qp["damping"]
         for _ in range(ticks):
-            tick = controller.step(self.q)  # sets the task targets as the loop does
+            tick = controller.step(self.q)  # the closed loop's own tick
             t0 = clock()
-            config.update(self.q)
-            states = controller.measure_hands(config)
-            positions = controller.measure_fingers(config)
+            config.update(self.q)  # the tick's stages again, each timed, same methods
+            reasons: list[str] = []
+            controller.command_hands(config, reasons)
             t1 = clock()
-            for i in range(len(controller.hands)):
-                controller.hand_nav.control(i, states)
-            for law, idx in controller.finger_laws:  # as the controller: floats once per hand
-                rows = positions[idx, : law.goals.shape[1]].tolist()
-                for j in range(len(idx)):
-                    law.phi_and_gradient(j, rows)
+            controller.command_fingers(config, reasons)
             t2 = clock()
             problem.assemble(config, dt, damping)
             t3 = clock()

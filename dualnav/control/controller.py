@@ -150,6 +150,7 @@ class Controller:
         ]
         self._build_hand_law()
         self._build_fingers()
+        self._finger_dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
         self._build_qp()
         self._rates = None
         if self.hand_law == "dynamic":
@@ -468,17 +469,15 @@ class Controller:
             return self.hand_nav.control(i, agent_states, 0.0)
         return self.hand_nav.control(i, agent_states)
 
-    def step(self, q: np.ndarray) -> Tick:
-        """One control tick at the measured configuration ``q``; never raises on bad luck.
+    def command_hands(
+        self, config: Configuration, reasons: list[str]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stages 1-3 for the hands: measure, evaluate each hand's law, set the twist targets.
 
-        Raises:
-            InvalidParameter: ``q`` has the wrong shape or is not finite.
+        Appends to ``reasons`` what could not be evaluated. Returns the hand states
+        ``(H, 3)``, the laws' ``(u, omega)`` ``(H, 2)``, ``phi`` ``(H,)`` and the goals
+        ``(H, 3)``.
         """
-        start = time.perf_counter()
-        q = self._check_q(q)
-        config = self.configuration
-        config.update(q)
-        reasons: list[str] = []
         states = self.measure_hands(config)
         n_h = len(self.hands)
         controls = np.zeros((n_h, 2))
@@ -522,10 +521,19 @@ class Controller:
                 self.scenario.hand_max_turn_rate / max(abs(turn), 1e-300),
             )
             self.twist_tasks[i].set_unicycle_command(scale * speed, scale * turn)
+        return states, controls, phi, goals
+
+    def command_fingers(
+        self, config: Configuration, reasons: list[str]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stages 1-3 for the fingertips: measure, evaluate law (12), set the task targets.
+
+        Appends to ``reasons`` what could not be evaluated. Returns the positions relative
+        to the hands ``(F, 3)``, the laws' velocities ``(F, 2 | 3)`` and ``phi`` ``(F,)``.
+        """
         positions = self.measure_fingers(config)
         n_f = len(self.fingers)
-        dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
-        finger_controls = np.zeros((n_f, dim))
+        finger_controls = np.zeros((n_f, self._finger_dim))
         finger_phi = np.full(n_f, np.nan)
         max_speed = self.scenario.finger_max_speed
         targets = self._finger_targets
@@ -552,6 +560,23 @@ class Controller:
             targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
         if self.finger_task is not None:
             self.finger_task.set_target_velocities(targets)
+        return positions, finger_controls, finger_phi
+
+    def step(self, q: np.ndarray) -> Tick:
+        """One control tick at the measured configuration ``q``; never raises on bad luck.
+
+        Raises:
+            InvalidParameter: ``q`` has the wrong shape or is not finite.
+        """
+        start = time.perf_counter()
+        q = self._check_q(q)
+        config = self.configuration
+        config.update(q)
+        reasons: list[str] = []
+        states, controls, phi, goals = self.command_hands(config, reasons)
+        positions, finger_controls, finger_phi = self.command_fingers(config, reasons)
+        n_h = len(self.hands)
+        dim = self._finger_dim
         result = solve_ik(
             config,
             self.tasks,
