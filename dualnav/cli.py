@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dualnav.errors import DualnavError
+from dualnav.errors import DualnavError, DualnavWarning
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -127,6 +128,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(format_metrics_table(metrics))
         print(f"outputs: {out_dir}")
+    if metrics["status"] not in ("completed", "interrupted"):
+        print(f"dualnav: warning: the run stopped early: {metrics['message']}", file=sys.stderr)
     return EXIT_INTERRUPTED if metrics["status"] == "interrupted" else 0
 
 
@@ -224,11 +227,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(
+    message: Warning | str, category: type[Warning], *_: object, **__: object
+) -> None:
+    """Warnings as one line on stderr, like the errors (no file and line of our source)."""
+    print(f"dualnav: warning: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dualnav`` command; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter("once", DualnavWarning)  # each message once per run
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
     except DualnavError as exc:
         print(f"dualnav: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

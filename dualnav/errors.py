@@ -13,6 +13,10 @@ class DualnavError(Exception):
     """Root of every error raised by dualnav on purpose."""
 
 
+class DualnavWarning(UserWarning):
+    """A legal input that will not behave as a user likely expects (e.g. a small ``k``)."""
+
+
 class InvalidParameter(DualnavError, ValueError):
     """A parameter, a scenario field or an array has a bad value, type or shape."""
 

@@ -228,3 +228,23 @@ def test_exact_message_for_a_bad_k(tmp_path, capsys):
     path.write_text(_replace(FIG1, "k = 80.0", "k = 0.5"))
     _, _, err = run_cli(["simulate", str(path)], capsys)
     assert err == "dualnav: error: params.k = 0.5: expected a number > 1\n"
+
+
+def test_a_diverging_closed_loop_stops_with_a_reason_instead_of_hanging(tmp_path, capsys):
+    # k = 2 with four factors in G_i (pseudo-obstacle, the other agent, two obstacles): phi
+    # tends to 0 far away, the agents flee faster and faster (u grows like the distance^2)
+    text = builtin_text("planar", "s0-fig2").replace("k = 80.0", "k = 2.0", 1)
+    assert "k = 2.0" in text
+    path = tmp_path / "small-k.toml"
+    path.write_text(text.replace("duration = 60.0", "duration = 0.5", 1))
+    code, _, err = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert code == 0  # a legal file: the metrics say how the run ended
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["status"] == "diverged" and metrics["complete"] is False
+    assert "integration steps" in metrics["message"] and "'leader'" in metrics["message"]
+    lines = err.strip().splitlines()
+    assert lines[0].startswith("dualnav: warning: nonholonomic law: k = 2 is not above")
+    assert lines[-1].startswith("dualnav: warning: the run stopped early: at t = ")
+    assert len(lines) == 2  # the k warning once, although the law is built more than once

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from decimal import ROUND_HALF_EVEN, Decimal, localcontext
 from pathlib import Path
 
@@ -14,13 +15,17 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from helpers import assert_gradient_matches, central_difference  # noqa: E402
 
-from dualnav.errors import ConstraintViolation, InvalidParameter  # noqa: E402
+from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter  # noqa: E402
 from dualnav.navigation.formation import Formation  # noqa: E402
 from dualnav.navigation.nonholonomic import (  # noqa: E402
     NonholonomicNavigation,
     NonholonomicParams,
 )
 from dualnav.navigation.obstacles import CircleObstacle  # noqa: E402
+
+# The gradient tests use k = 4 with four factors on purpose (a weak k exercises the
+# formula far from the k = 80 regime); the law warns about it, tested at the end.
+pytestmark = pytest.mark.filterwarnings("ignore::dualnav.errors.DualnavWarning")
 
 R = 0.1  # §A.9: the enclosed object's radius, leader goal (r, 0, -pi)
 GOAL = (R, 0.0, -math.pi)
@@ -685,3 +690,19 @@ def test_malformed_formations_and_poses_are_rejected():
         nav.control(0, np.array([[0.5, 0.5, 0.0], [np.nan, 0.0, 0.0]]))
     with pytest.raises(InvalidParameter, match="agent index = 2: expected an int in 0..1"):
         nav.evaluate(2, START)
+
+
+@pytest.mark.parametrize(
+    ("k", "obstacles", "warns"),
+    [(2.0, (), True), (2.5, (), False), (4.0, OBSTACLES, True), (80.0, OBSTACLES, False)],
+)
+def test_a_k_not_above_the_number_of_factors_warns(k, obstacles, warns):
+    # two agents: M = 1 pseudo-obstacle + 1 other agent + the obstacles (§A.6, §IV)
+    params = NonholonomicParams(k=k)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        NonholonomicNavigation(params, [GOAL, None], [None, Formation.mirror_y_axis(0)], obstacles)
+    messages = [str(w.message) for w in caught if issubclass(w.category, DualnavWarning)]
+    assert bool(messages) == warns, messages
+    if warns:
+        assert f"M = {2 + len(obstacles)}" in messages[0] and "k > M" in messages[0]

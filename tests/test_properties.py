@@ -12,6 +12,7 @@ import functools
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -115,6 +116,7 @@ def test_random_nonholonomic_runs_never_collide_and_keep_phi_in_0_1(text):
 
 @FAST
 @given(k_values, st.lists(pose, min_size=2, max_size=3), pose, st.lists(obstacle, max_size=2))
+@pytest.mark.filterwarnings("ignore::dualnav.errors.DualnavWarning")  # small k on purpose
 def test_the_nonholonomic_law_is_finite_with_phi_in_0_1_wherever_it_is_defined(
     k, poses, goal, obstacles
 ):

@@ -39,6 +39,10 @@ from dualnav.navigation.core import wrap_angle
 ProgressCallback = Callable[[float, float], None]
 
 _MAX_HALVINGS = 60
+#: Integration steps allowed between two output samples before the run is stopped as
+#: diverging (the papers' scenarios need at most a few hundred; a closed loop whose speed
+#: grows without bound, e.g. §A with k not above the number of factors, needs ever more).
+MAX_STEPS_PER_SAMPLE = 100_000
 
 
 @dataclass
@@ -200,6 +204,7 @@ class _Run:
         self.tracker = MinimaTracker(scenario, self.law)
         self.progress = progress
         self.steps = 0
+        self.time_now = 0.0  # start of the current output interval [s] (sample and hold)
         self.status = "completed"
         self.message = ""
         self._last_progress = time.perf_counter()
@@ -237,6 +242,19 @@ class _Run:
     def loop(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def _diverged(self, t: float, states: np.ndarray, controls: np.ndarray) -> None:
+        """Stop the run: the step count per output sample ran past its budget."""
+        magnitude = np.max(np.abs(controls), axis=1)
+        i = int(np.argmax(magnitude))
+        self.status = "diverged"
+        self.message = (
+            f"at t = {t:.6g} s more than {MAX_STEPS_PER_SAMPLE} integration steps were needed "
+            f"before the next output sample: agent {self.scenario.agents[i].name!r} at "
+            f"{np.round(states[i], 6).tolist()} has control {np.round(controls[i], 6).tolist()}; "
+            "the closed loop diverges (for the nonholonomic law check that k is above the "
+            "number of factors of G_i) or is too stiff for its gains"
+        )
+
 
 class _SteppedRun(_Run):
     """Euler with a displacement limit for the stateless laws §A and §B."""
@@ -266,7 +284,11 @@ class _SteppedRun(_Run):
         self.recorder.add(0.0, states, phi, controls, self.goals(states))
         hint = math.inf  # step size that last passed accept(); grows back after success
         for target in self.times[1:]:
+            steps_before = self.steps
             while t < target:
+                if self.steps - steps_before > MAX_STEPS_PER_SAMPLE:
+                    self._diverged(t, states, controls)
+                    return
                 h = min(float(target - t), self.step_limit(states, controls), 2.0 * hint)
                 free = None
                 for _ in range(_MAX_HALVINGS):
@@ -416,6 +438,7 @@ class _DynamicRun(_Run):
             if row + 1 == len(self.times):
                 return
             period = float(self.times[row + 1] - t)
+            self.time_now = float(t)
             states = self.hold(states, controls, period)
             if self.status != "completed":
                 return
@@ -434,6 +457,9 @@ class _DynamicRun(_Run):
             math.ceil(speed_bound * period / self.max_disp),
             math.ceil(float(np.max(np.abs(omega))) * period / 0.01),
         )
+        if n_sub > MAX_STEPS_PER_SAMPLE:
+            self._diverged(self.time_now, states, np.column_stack([v, omega]))
+            return states
         tau = period / n_sub
         x = states.copy()
         for _ in range(n_sub):

@@ -28,13 +28,14 @@ Decentralized: agent ``i`` reads its own pose, the other agents' positions, its 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dualnav.errors import ConstraintViolation, InvalidParameter
+from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
 from dualnav.navigation.core import NavigationValue, navigation_function
 from dualnav.navigation.formation import Formation, check_formation_chains
 from dualnav.navigation.nonholonomic_params import NonholonomicControl, NonholonomicParams
@@ -132,6 +133,7 @@ class NonholonomicNavigation:
         for o, obs in enumerate(self._obstacles):
             if not isinstance(obs, CircleObstacle):
                 raise InvalidParameter(f"obstacle {o} = {obs!r}: expected a CircleObstacle")
+        _warn_small_k(params.k, n, len(self._obstacles))
         # Per agent: factor names, then (j, (r_i + r_j)^2) and (cx, cy, (r_o + r_i)^2).
         self._factor_names: list[list[str]] = []
         self._pairs: list[list[tuple[int, float]]] = []
@@ -398,6 +400,27 @@ class NonholonomicNavigation:
                     f"pose of agent '{name}' = {row}: expected 3 finite numbers [x, y, theta]"
                 )
         return table
+
+
+def _warn_small_k(k: float, agents: int, obstacles: int) -> None:
+    r"""Warn when :math:`\phi_i \not\to 1` far from the goal (§A.6, §IV).
+
+    Far from everything, :math:`\gamma_i \sim d^2` and each of the :math:`M` factors of
+    :math:`G_i` (the pseudo-obstacle, the other agents, the obstacles) grows like
+    :math:`d^2`, so :math:`\phi_i \sim (1 + d^{2(M-k)})^{-1/k}`: it tends to 1 only for
+    :math:`k > M`.
+    """
+    factors = agents + obstacles  # 1 pseudo-obstacle + (N - 1) agents + obstacles
+    if k <= factors:
+        warnings.warn(
+            f"nonholonomic law: k = {k:g} is not above the number of factors of G_i "
+            f"(M = {factors}: the pseudo-obstacle, {agents - 1} other agent(s), {obstacles} "
+            f"obstacle(s)); phi then does not tend to 1 far from the goal "
+            f"({'2^(-1/k)' if k == factors else '0'} instead), so a distant agent is not "
+            "pulled back: use k > M (the papers use k = 80)",
+            DualnavWarning,
+            stacklevel=3,
+        )
 
 
 def _check_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
