@@ -248,3 +248,23 @@ def test_a_diverging_closed_loop_stops_with_a_reason_instead_of_hanging(tmp_path
     assert lines[0].startswith("dualnav: warning: nonholonomic law: k = 2 is not above")
     assert lines[-1].startswith("dualnav: warning: the run stopped early: at t = ")
     assert len(lines) == 2  # the k warning once, although the law is built more than once
+
+
+def test_a_finger_driven_onto_its_hand_with_d_min_0_stops_with_a_reason(tmp_path, capsys):
+    # the goal lies on the boundary of the allowed set (rho = 0 = d_min): the angle factor's
+    # gradient grows like 1/rho^2 there and the steps shrink without end
+    path = tmp_path / "dmin0.toml"
+    path.write_text(
+        'name = "dmin0"\nlaw = "fingers"\nduration = 20.0\ndt = 0.01\n\n'
+        '[params]\nk = 2.0\nK = 1e-3\nangle = "abs"\nhand = [0.0, 0.0, 0.0]\n\n'
+        '[[agents]]\nname = "f1"\nstart = [0.015, 0.002]\ngoal = [0.0, 0.0]\n'
+        "sector = { center_deg = 0.0, half_angle_deg = 60.0, d_min = 0.0, d_max = 0.02 }\n"
+    )
+    code, _, err = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert code == 0
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["status"] == "diverged" and "d_min = 0" in metrics["message"]
+    assert metrics["agents"]["f1"]["final_position_error"] < 1e-3  # it got to its goal
+    assert "dualnav: warning: the run stopped early" in err

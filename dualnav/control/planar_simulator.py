@@ -43,6 +43,12 @@ _MAX_HALVINGS = 60
 #: diverging (the papers' scenarios need at most a few hundred; a closed loop whose speed
 #: grows without bound, e.g. §A with k not above the number of factors, needs ever more).
 MAX_STEPS_PER_SAMPLE = 100_000
+_DIVERGENCE_HINTS = {
+    "nonholonomic": "check that k is above the number of factors of G_i",
+    "fingers": "a goal on the boundary of the allowed set, e.g. at the hand with d_min = 0, "
+    "makes the law stiff there",
+    "dynamic": "check the gains against dt",
+}
 
 
 @dataclass
@@ -244,6 +250,7 @@ class _Run:
 
     def _diverged(self, t: float, states: np.ndarray, controls: np.ndarray) -> None:
         """Stop the run: the step count per output sample ran past its budget."""
+        law = self.scenario.law
         magnitude = np.max(np.abs(controls), axis=1)
         i = int(np.argmax(magnitude))
         self.status = "diverged"
@@ -251,8 +258,8 @@ class _Run:
             f"at t = {t:.6g} s more than {MAX_STEPS_PER_SAMPLE} integration steps were needed "
             f"before the next output sample: agent {self.scenario.agents[i].name!r} at "
             f"{np.round(states[i], 6).tolist()} has control {np.round(controls[i], 6).tolist()}; "
-            "the closed loop diverges (for the nonholonomic law check that k is above the "
-            "number of factors of G_i) or is too stiff for its gains"
+            "the closed loop diverges or is too stiff for its gains "
+            f"({_DIVERGENCE_HINTS.get(law, 'check the gains against dt')})"
         )
 
 
