@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import base64
 import math
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -203,19 +205,32 @@ def _render(html: Path, out: Path) -> np.ndarray:
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         pytest.fail("chromium is not installed: `apt-get install -y chromium` (.ci/run does it)")
-    with tempfile.TemporaryDirectory() as profile:
-        subprocess.run(
-            [
-                chromium,
-                *CHROMIUM_FLAGS,
-                f"--user-data-dir={profile}",
-                f"--screenshot={out}",
-                html.as_uri(),
-            ],
-            capture_output=True,
-            timeout=60,
-            check=True,
-        )
+    # Headless Chromium occasionally hangs at start-up on a loaded machine: one more try in
+    # a fresh profile, and every process of a hung try killed (its children too).
+    for attempt in range(2):
+        with tempfile.TemporaryDirectory() as profile:
+            proc = subprocess.Popen(
+                [
+                    chromium,
+                    *CHROMIUM_FLAGS,
+                    f"--user-data-dir={profile}",
+                    f"--screenshot={out}",
+                    html.as_uri(),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+            try:
+                code = proc.wait(timeout=90)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+                if attempt == 0:
+                    continue
+                pytest.fail("chromium did not finish the screenshot in 90 s, twice")
+            assert code == 0, f"chromium exited with status {code}"
+            break
     return imread(out)[:, :, :3]
 
 
