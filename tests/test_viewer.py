@@ -158,6 +158,28 @@ def test_live_viewer_serves_on_loopback_and_checks_q(run):
     assert process.poll() is not None  # close() stopped the server
 
 
+def test_follow_shows_each_tick_while_the_run_is_computed(run):
+    scenario = run.controller.scenario
+    with mv.LiveViewer(run.controller.robot) as viewer:
+        shown: list[np.ndarray] = []
+        display = viewer.display
+
+        def record(q, target=None):
+            shown.append(np.array(q))
+            display(q, target)
+
+        viewer.display = record
+        viewer.follow_fps = 1e9  # every tick (30 frames per second by default)
+        live = simulate_robot(scenario, run.controller.robot, duration=0.02, on_tick=viewer.follow)
+        assert viewer._controller is live.controller  # its scene was drawn on the first tick
+        commands = _commands(viewer.static_html())
+    assert len(live.ticks) == 11
+    # draw_scene shows the start once, then one frame per tick, in order
+    assert len(shown) == len(live.ticks) + 1
+    assert all(np.array_equal(a, t.q) for a, t in zip(shown[1:], live.ticks, strict=True))
+    assert any(c["path"] == "/meshcat/dualnav/goals/left" for c in commands)
+
+
 def test_animation_moves_the_sectors_with_their_hand_frames(run):
     ctrl = run.controller
     with mv.LiveViewer(ctrl.robot) as viewer:

@@ -63,8 +63,13 @@ def simulate_robot(
     robot: Any = None,
     progress: ProgressCallback | None = None,
     duration: float | None = None,
+    on_tick: Callable[[Controller, Tick], None] | None = None,
 ) -> RobotRun:
-    """Run the controller for the scenario's duration; Ctrl-C stops with what was gathered."""
+    """Run the controller for the scenario's duration; Ctrl-C stops with what was gathered.
+
+    ``on_tick(controller, tick)`` is called after every tick (e.g. a live viewer's
+    :meth:`~dualnav.viz.meshcat_viewer.LiveViewer.follow`, which throttles itself).
+    """
     robot = robot if robot is not None else load_robot_for(scenario)
     controller = Controller(robot, scenario)
     duration = duration if duration is not None else scenario.duration
@@ -79,6 +84,8 @@ def simulate_robot(
             tick = controller.step(q)
             ticks.append(tick)
             q = tick.q_next
+            if on_tick is not None:
+                on_tick(controller, tick)
             now = time.perf_counter()
             if progress is not None and now - last > 0.5:
                 last = now
@@ -267,7 +274,9 @@ def run_robot_scenario(
 
         live = LiveViewer(robot)
         print(f"meshcat viewer: {live.url}")
-    run = simulate_robot(scenario, robot, progress=progress)
+    run = simulate_robot(
+        scenario, robot, progress=progress, on_tick=live.follow if live is not None else None
+    )
     metrics = robot_metrics(run)
     if not timing:
         metrics["wall_time_s"] = None
@@ -282,6 +291,7 @@ def run_robot_scenario(
         from dualnav.viz.meshcat_viewer import record_animation
 
         record_animation(run, out / "animation.html")
-    if live is not None:
+    if live is not None:  # shown while it ran; now once more at the robot's own pace
+        live.draw_scene(run)  # with the hands' paths
         live.play(run)
     return metrics, out

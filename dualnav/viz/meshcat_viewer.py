@@ -202,6 +202,8 @@ class LiveViewer:
         self._configuration = Configuration(robot.model)
         self._controller: Any = None
         self._scene_points: list[FloatArray] = []  # (k, 3) blocks the camera should frame
+        self.follow_fps = 30.0  # frames per second [1/s] shown by follow()
+        self._last_frame = -math.inf
         self.vis["/Background"].set_property("top_color", list(BACKGROUND_RGB))
         self.vis["/Background"].set_property("bottom_color", list(BACKGROUND_RGB))
         self.vis["/Cameras/default/rotated/<object>"].set_property("fov", CAMERA_FOV_DEG)
@@ -413,6 +415,22 @@ class LiveViewer:
             )
         )
         self.look_at(center, center + back * max(1.08 * distance, 0.2))
+
+    def follow(self, controller: Any, tick: Any) -> None:
+        """Show a tick while the controller runs, at most :attr:`follow_fps` frames per second.
+
+        Pass it as ``on_tick`` to :func:`~dualnav.control.robot_run.simulate_robot`, or call
+        it from your own loop: the first call draws the controller's scene.
+        """
+        if self._controller is not controller:
+            self.draw_scene(controller)
+            self._last_frame = -math.inf
+        now = time.perf_counter()
+        if now - self._last_frame < 1.0 / self.follow_fps:
+            return
+        self._last_frame = now
+        self.display(tick.q)
+        self.show_goals(tick.hand_goals)
 
     def play(self, run: Any, realtime: bool = True, fps: float = 30.0) -> None:
         """Show a recorded run's ticks in sequence, subsampled to ``fps`` [1/s].
