@@ -44,7 +44,6 @@ from dualnav.kinematics import (
     plane_axes,
     solve_ik,
 )
-from dualnav.kinematics.fingertip_states import finger_plane_basis
 from dualnav.navigation import (
     ConeSector,
     DynamicNavigation,
@@ -388,27 +387,26 @@ class Controller:
             )
             for h in self.hands
         ]
-        # All fingertips in one task (one batched evaluation, one target update per tick):
-        # planar fingers track [u_j0, 0] in their finger plane (rows f_x, f_y, f_n), 3-D
-        # fingers their hand-frame velocity (§D.2, §D.4).
-        hand_frames, tip_frames, bases, costs = [], [], [], []
+        # All fingertips in one task (one batched evaluation, one target update per tick),
+        # on the limit's own fingertips and bases (so both share one FingertipSet): planar
+        # fingers track [u_j0, 0] in their finger plane (rows f_x, f_y, f_n), 3-D fingers
+        # their hand-frame velocity (§D.2, §D.4).
+        tips = self.finger_constraint.fingertips if self.finger_constraint is not None else ()
         weight = sc.qp["finger_weight"]
-        for hand in self.hands:
-            for finger in hand.fingers:
-                hand_frames.append(hand.frame)
-                tip_frames.append(finger.tip_frame)
-                if hand.finger_model == "3d":
-                    bases.append(np.eye(3))
-                    costs.append([weight, weight, weight])
-                else:
-                    bases.append(finger_plane_basis(hand.finger_plane_x, hand.finger_plane_y))
-                    costs.append([weight, weight, 1.0])  # the normal row: hold the plane
         self.finger_task = (
-            FingertipTasks(hand_frames, tip_frames, np.array(bases), cost=np.array(costs))
-            if tip_frames
+            FingertipTasks(
+                [tip.hand_frame for tip in tips],
+                [tip.tip_frame for tip in tips],
+                np.array([tip.basis for tip in tips]),
+                # planar fingers: weight 1 on the normal row, which holds the finger plane
+                cost=np.array(
+                    [[weight, weight, weight if tip.dimension == 3 else 1.0] for tip in tips]
+                ),
+            )
+            if tips
             else None
         )
-        self._finger_targets = np.zeros((len(tip_frames), 3))
+        self._finger_targets = np.zeros((len(tips), 3))
         self.posture_task = PostureTask(self.q0, cost=max(sc.qp["posture_weight"], 0.0))
         self.tasks: list[Any] = [*self.twist_tasks, *self.hold_tasks]
         if self.finger_task is not None:

@@ -210,7 +210,6 @@ class _Run:
         self.tracker = MinimaTracker(scenario, self.law)
         self.progress = progress
         self.steps = 0
-        self.time_now = 0.0  # start of the current output interval [s] (sample and hold)
         self.status = "completed"
         self.message = ""
         self._last_progress = time.perf_counter()
@@ -445,14 +444,13 @@ class _DynamicRun(_Run):
             if row + 1 == len(self.times):
                 return
             period = float(self.times[row + 1] - t)
-            self.time_now = float(t)
-            states = self.hold(states, controls, period)
+            states = self.hold(states, controls, float(t), period)
             if self.status != "completed":
                 return
             self.report(float(t))
 
-    def hold(self, states: np.ndarray, controls: list[Any], period: float) -> np.ndarray:
-        """Integrate one control period with the control held (velocity exactly)."""
+    def hold(self, states: np.ndarray, controls: list[Any], t: float, period: float) -> np.ndarray:
+        """Integrate one control period from ``t`` [s] with the control held (velocity exactly)."""
         v = states[:, 3].copy()
         a = np.array([c.damping for c in controls])
         b = np.array([c.drive for c in controls])
@@ -465,7 +463,7 @@ class _DynamicRun(_Run):
             math.ceil(float(np.max(np.abs(omega))) * period / 0.01),
         )
         if n_sub > MAX_STEPS_PER_SAMPLE:
-            self._diverged(self.time_now, states, np.column_stack([v, omega]))
+            self._diverged(t, states, np.column_stack([v, omega]))
             return states
         tau = period / n_sub
         x = states.copy()
