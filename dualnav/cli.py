@@ -160,32 +160,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from dualnav.control.builtin import builtin_names
-
-    out = Path(args.out)
-    if "grasp" in builtin_names("robot"):
-        run_args = argparse.Namespace(
-            scenario="grasp",
-            out=str(out / "grasp"),
-            html=True,
-            viewer=False,
-            list=False,
-            print=False,
-            quiet=False,
-            no_plot=False,
-            no_timing=False,
-        )
-        return _cmd_run(run_args)
-    sim_args = argparse.Namespace(
-        scenario="s0-fig1",
-        out=str(out / "s0-fig1"),
-        list=False,
-        print=False,
-        quiet=False,
-        no_plot=False,
-        no_timing=False,
-    )
-    return _cmd_simulate(sim_args)
+    """``make demo``: the built-in robot scenario ``grasp`` with its animation page."""
+    out = Path(args.out) / "grasp"
+    return _cmd_run(build_parser().parse_args(["run", "grasp", "--out", str(out), "--html"]))
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
