@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+import pytest
 
 
 def central_difference(
@@ -18,6 +21,27 @@ def central_difference(
         dx.flat[i] = step
         columns.append((np.asarray(func(x + dx)) - np.asarray(func(x - dx))) / (2 * step))
     return np.stack(columns, axis=-1)
+
+
+def richardson(func: Callable[[np.ndarray], Any], x: np.ndarray, step: float) -> np.ndarray:
+    """Central difference extrapolated to O(h^4), so that the step can stay well inside."""
+    return (4.0 * central_difference(func, x, step / 2) - central_difference(func, x, step)) / 3.0
+
+
+def ln_phi(nav: Any, i: int, positions: np.ndarray) -> float:
+    r"""ln phi = -(1/k) ln(1 + B / gamma^k) of finger ``i`` (planar or 3-D finger law).
+
+    Near a boundary with k = 2, 1 - phi is ~1e-8: phi itself then carries only 8 digits of its
+    variation, and no difference quotient of phi can be checked to 1e-6. The gradient of phi is
+    checked through ln phi instead (grad phi = phi grad ln phi), after checking that phi is
+    exactly exp(ln phi).
+    """
+    value = nav.evaluate(i, positions)
+    gamma = float(np.sum((positions[i] - nav.goals[i]) ** 2))
+    k = nav.params.k
+    result = -float(np.logaddexp(0.0, value.log_b - k * math.log(gamma))) / k
+    assert value.phi == pytest.approx(math.exp(result), rel=1e-13)
+    return result
 
 
 def assert_gradient_matches(

@@ -11,7 +11,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from helpers import assert_gradient_matches, central_difference  # noqa: E402
+from helpers import assert_gradient_matches, ln_phi, richardson  # noqa: E402
 
 from dualnav.errors import ConstraintViolation, InvalidParameter  # noqa: E402
 from dualnav.navigation.core import navigation_function, wrap_angle  # noqa: E402
@@ -28,27 +28,6 @@ N_STATES = 200
 
 def polar(rho: float, angle: float) -> np.ndarray:
     return np.array([rho * math.cos(angle), rho * math.sin(angle)])
-
-
-def richardson(func, x: np.ndarray, step: float) -> np.ndarray:
-    """Central difference extrapolated to O(h^4), so that the step can stay well inside."""
-    return (4.0 * central_difference(func, x, step / 2) - central_difference(func, x, step)) / 3.0
-
-
-def ln_phi(nav: FingerNavigation, i: int, positions: np.ndarray) -> float:
-    r"""ln phi = -(1/k) ln(1 + B / gamma^k), with no cancellation when phi is close to 1.
-
-    Near a boundary with k = 2, 1 - phi is ~1e-8: phi itself then carries only 8 digits of its
-    variation, and no difference quotient of phi can be checked to 1e-6. The gradient of phi is
-    checked through ln phi instead (grad phi = phi grad ln phi), after checking that phi is
-    exactly exp(ln phi).
-    """
-    value = nav.evaluate(i, positions)
-    gamma = float(np.sum((positions[i] - nav.goals[i]) ** 2))
-    k = nav.params.k
-    result = -float(np.logaddexp(0.0, value.log_b - k * math.log(gamma))) / k
-    assert value.phi == pytest.approx(math.exp(result), rel=1e-13)
-    return result
 
 
 def sample_sector(rng: np.random.Generator) -> Sector:

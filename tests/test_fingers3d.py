@@ -11,7 +11,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from helpers import assert_gradient_matches, central_difference  # noqa: E402
+from helpers import assert_gradient_matches, central_difference, ln_phi, richardson  # noqa: E402
 
 from dualnav.errors import ConstraintViolation, InvalidParameter  # noqa: E402
 from dualnav.navigation.fingers import FingerNavigation, FingerParams, Sector  # noqa: E402
@@ -20,21 +20,6 @@ from dualnav.navigation.fingers3d import ConeSector, FingerNavigation3D  # noqa:
 KS = (2.0, 4.0, 20.0, 80.0)
 D_MIN, D_MAX = 0.01, 0.02
 N_STATES = 200
-
-
-def richardson(func, x: np.ndarray, step: float) -> np.ndarray:
-    """Central difference extrapolated to O(h^4)."""
-    return (4.0 * central_difference(func, x, step / 2) - central_difference(func, x, step)) / 3.0
-
-
-def ln_phi(nav: FingerNavigation3D, i: int, positions: np.ndarray) -> float:
-    """ln phi = -(1/k) ln(1 + B / gamma^k): no cancellation when phi is near 1 (k = 2)."""
-    value = nav.evaluate(i, positions)
-    gamma = float(np.sum((positions[i] - nav.goals[i]) ** 2))
-    k = nav.params.k
-    result = -float(np.logaddexp(0.0, value.log_b - k * math.log(gamma))) / k
-    assert value.phi == pytest.approx(math.exp(result), rel=1e-13)
-    return result
 
 
 def cone_angle_squared(r: np.ndarray, n: np.ndarray) -> float:
