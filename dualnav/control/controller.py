@@ -27,14 +27,21 @@ from typing import Any
 
 import numpy as np
 
+from dualnav.control.agents import (
+    FingerAgent,
+    build_finger_agents,
+    build_finger_laws,
+    build_hand_navigation,
+    check_finger_names,
+    check_hand_names,
+    law_params,
+)
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
     Configuration,
     FingerConstraint,
-    FingertipCone,
-    FingertipSector,
     FingertipTasks,
     HandSeparation,
     JointLimits,
@@ -44,33 +51,9 @@ from dualnav.kinematics import (
     plane_axes,
     solve_ik,
 )
-from dualnav.navigation import (
-    ConeSector,
-    DynamicNavigation,
-    FingerNavigation,
-    FingerNavigation3D,
-    NonholonomicNavigation,
-    Sector,
-)
-from dualnav.navigation.formation import Formation
 from dualnav.robot_models.description import WorkPlane
 
-
-@dataclass(frozen=True)
-class FingerAgent:
-    """One fingertip agent: its hand, finger name, frame and allowed set."""
-
-    hand: str
-    name: str
-    tip_frame: str
-    sector: Sector | ConeSector
-    goal: np.ndarray
-    commanded: bool  # whether the scenario gave it a goal (else it holds its start)
-
-    @property
-    def label(self) -> str:
-        """``hand.finger``: the agent's name in outputs."""
-        return f"{self.hand}.{self.name}"
+__all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
 
 
 @dataclass
@@ -195,52 +178,10 @@ class Controller:
 
     def _build_hand_law(self) -> None:
         sc = self.scenario
-        known = [h.name for h in self.hands]
-        for name in sc.hands:
-            if name not in known:
-                raise ScenarioError(
-                    f"arms.{name}: robot {self.robot.name} has no hand {name!r}; "
-                    "its hands are: " + ", ".join(known)
-                )
         self.hand_names = [h.name for h in self.hands]
-        self.hand_law = sc.hand_law
+        check_hand_names(self.robot.name, self.hand_names, sc)
         self.hand_states0 = self.measure_hands(self.configuration)
-        index = {n: i for i, n in enumerate(self.hand_names)}
-        params = self._law_params()
-        if self.hand_law == "dynamic":
-            goals = np.array(
-                [
-                    sc.hands[n].goal if n in sc.hands else self.hand_states0[i]
-                    for i, n in enumerate(self.hand_names)
-                ],
-                dtype=float,
-            )
-            radii = np.array(
-                [sc.hands[n].radius if n in sc.hands else 0.05 for n in self.hand_names]
-            )
-            self.hand_nav: Any = DynamicNavigation(params, goals, radii, names=self.hand_names)
-        else:
-            goals_list: list[Any] = []
-            formations: list[Any] = []
-            for i, name in enumerate(self.hand_names):
-                spec = sc.hands.get(name)
-                if spec is not None and spec.follow is not None:
-                    goals_list.append(None)
-                    formations.append(
-                        Formation(
-                            index[spec.follow.agent],
-                            np.array(spec.follow.matrix, float),
-                            np.array(spec.follow.offset, float),
-                        )
-                    )
-                else:
-                    goal = spec.goal if spec is not None else self.hand_states0[i]
-                    goals_list.append(np.array(goal, dtype=float))
-                    formations.append(None)
-            self.hand_nav = NonholonomicNavigation(
-                params, goals_list, formations, sc.obstacles, names=self.hand_names
-            )
-            self.hand_law = "nonholonomic"
+        self.hand_law, self.hand_nav = build_hand_navigation(sc, self.hand_names, self.hand_states0)
         for i, name in enumerate(self.hand_names):
             try:
                 self._hand_control(i, self._agent_states(self.hand_states0))
@@ -251,132 +192,18 @@ class Controller:
                     f"the allowed set: {exc}"
                 ) from exc
 
-    def _law_params(self) -> Any:
-        from dualnav.control.planar_scenario import _make_params
-
-        law = self.scenario.hand_law or "nonholonomic"
-        return _make_params(law, self.scenario.hand_params)
-
     def _build_fingers(self) -> None:
         sc = self.scenario
-        from dualnav.control.planar_scenario import _make_params
-
-        self.finger_params = _make_params("fingers", sc.finger_params)
-        for hand_name, fingers in sc.fingers.items():
-            hand = next((h for h in self.hands if h.name == hand_name), None)
-            if hand is None:
-                raise ScenarioError(
-                    f"fingers.{hand_name}: robot {self.robot.name} has no hand "
-                    f"{hand_name!r}; its hands are: " + ", ".join(self.hand_names)
-                )
-            names = [f.name for f in hand.fingers]
-            for finger_name in fingers:
-                if finger_name not in names:
-                    raise ScenarioError(
-                        f"fingers.{hand_name}.{finger_name}: hand {hand_name!r} "
-                        "has no such finger; its fingers are: " + ", ".join(names)
-                    )
-        self.fingers: list[FingerAgent] = []
-        self.finger_laws: list[tuple[Any, list[int]]] = []  # (law, agent indices) per hand
-        tips: list[Any] = []
-        for hand in self.hands:
-            three_d = hand.finger_model == "3d"
-            specs = sc.fingers.get(hand.name, {})
-            agents: list[FingerAgent] = []
-            for finger in hand.fingers:
-                spec = specs.get(finger.name)
-                s = spec.sector if spec is not None and spec.sector is not None else finger.sector
-                if three_d:
-                    direction = finger.direction
-                    if direction is None:
-                        c = math.radians(s.center_deg)
-                        direction = (
-                            math.cos(c) * hand.finger_plane_x + math.sin(c) * hand.finger_plane_y
-                        )
-                    sector: Any = ConeSector(
-                        np.asarray(direction, float),
-                        math.radians(s.half_angle_deg),
-                        s.d_min,
-                        s.d_max,
-                    )
-                    tips.append(
-                        FingertipCone(
-                            hand.frame,
-                            finger.tip_frame,
-                            sector.direction,
-                            sector.half_angle,
-                            s.d_min,
-                            s.d_max,
-                        )
-                    )
-                else:
-                    sector = Sector.from_degrees(s.center_deg, s.half_angle_deg, s.d_min, s.d_max)
-                    tips.append(
-                        FingertipSector(
-                            hand.frame,
-                            finger.tip_frame,
-                            hand.finger_plane_x,
-                            hand.finger_plane_y,
-                            sector.center,
-                            sector.half_angle,
-                            s.d_min,
-                            s.d_max,
-                            self.finger_params.angle,
-                        )
-                    )
-                goal = None if spec is None else np.asarray(spec.goal, float)
-                agents.append(
-                    FingerAgent(
-                        hand.name,
-                        finger.name,
-                        finger.tip_frame,
-                        sector,
-                        goal if goal is not None else np.zeros(3 if three_d else 2),
-                        spec is not None,
-                    )
-                )
-            self.fingers.extend(agents)
+        self.finger_params = law_params("fingers", sc.finger_params)
+        check_finger_names(self.robot.name, self.hands, sc)
+        self.fingers, tips = build_finger_agents(self.hands, sc, self.finger_params)
         self.finger_constraint = (
             FingerConstraint(tips, alpha=sc.qp["barrier_alpha"]) if tips else None
         )
         positions = self.measure_fingers(self.configuration)
-        # Fingers without a goal hold their start position (a zero-velocity target).
-        start = 0
-        for hand in self.hands:
-            count = len(hand.fingers)
-            idx = list(range(start, start + count))
-            start += count
-            if not idx:
-                continue
-            three_d = hand.finger_model == "3d"
-            dim = 3 if three_d else 2
-            goals = []
-            for i in idx:
-                agent = self.fingers[i]
-                if agent.commanded:
-                    if agent.goal.shape != (dim,):
-                        raise ScenarioError(
-                            f"fingers.{agent.label}.goal = {agent.goal.tolist()}: expected {dim} "
-                            f"numbers ({'3-D' if three_d else 'planar'} fingers of hand "
-                            f"{hand.name})"
-                        )
-                    goals.append(agent.goal)
-                else:
-                    goals.append(positions[i, :dim].copy())
-            sectors: list[Any] = [self.fingers[i].sector for i in idx]
-            names = [self.fingers[i].label for i in idx]
-            law_class = FingerNavigation3D if three_d else FingerNavigation
-            law = law_class(self.finger_params, sectors, np.array(goals), names=names)
-            self.finger_laws.append((law, idx))
-            local = positions[idx, :dim]
-            for j, i in enumerate(idx):
-                try:
-                    law.evaluate(j, local)
-                except ConstraintViolation as exc:
-                    raise ScenarioError(
-                        f"fingers: fingertip {self.fingers[i].label} starts outside "
-                        f"its allowed set: {exc}"
-                    ) from exc
+        self.finger_laws = build_finger_laws(
+            self.hands, self.fingers, self.finger_params, positions
+        )
 
     def _build_qp(self) -> None:
         sc = self.scenario
