@@ -23,6 +23,7 @@ from dualnav.errors import DualnavError, InvalidParameter
 from dualnav.navigation.sector import ConeSector, Sector
 from dualnav.robot_models.description import WorkPlane
 from dualnav.viz import meshcat_viewer as mv
+from dualnav.viz import scene_geometry as geometry
 
 OBSTACLE = "\n[[obstacles]]\ncenter = [0.0, -0.12]\nradius = 0.03\n"
 CHROMIUM_FLAGS = [
@@ -76,7 +77,7 @@ def test_every_lazy_viz_name_resolves():
 def test_sector_mesh_is_the_annular_wedge_in_the_finger_plane():
     sector = Sector.from_degrees(40.0, 15.0, 0.056, 0.076)
     fx, fy = np.array([0.0, 0.0, 1.0]), np.array([-1.0, 0.0, 0.0])
-    vertices, faces = mv.sector_mesh(sector, fx, fy, n_arc=200)
+    vertices, faces = geometry.sector_mesh(sector, fx, fy, n_arc=200)
     assert np.allclose(vertices @ np.cross(fx, fy), 0.0)
     rho = np.linalg.norm(vertices, axis=1)
     angle = np.arctan2(vertices @ fy, vertices @ fx)
@@ -90,7 +91,7 @@ def test_sector_mesh_is_the_annular_wedge_in_the_finger_plane():
 
 def test_cone_mesh_lies_on_the_shell_inside_the_cone():
     cone = ConeSector(np.array([0.2428, 0.2124, 0.9465]), math.radians(25.0), 0.06, 0.115)
-    vertices, faces = mv.cone_mesh(cone)
+    vertices, faces = geometry.cone_mesh(cone)
     rho = np.linalg.norm(vertices, axis=1)
     assert np.all(np.isclose(rho, cone.d_min) | np.isclose(rho, cone.d_max))
     cos_angle = vertices @ cone.direction / (rho * np.linalg.norm(cone.direction))
@@ -104,7 +105,7 @@ def test_pose_in_plane_points_y_along_the_heading():
         x_axis=np.array([0.0, 1.0, 0.0]),
         y_axis=np.array([-1.0, 0.0, 0.0]),
     )
-    transform = mv.pose_in_plane(plane, 0.1, 0.2, 0.5)
+    transform = geometry.pose_in_plane(plane, 0.1, 0.2, 0.5)
     rotation = transform[:3, :3]
     assert np.allclose(rotation.T @ rotation, np.eye(3)) and np.linalg.det(rotation) > 0
     assert np.allclose(rotation[:, 1], math.cos(0.5) * plane.x_axis + math.sin(0.5) * plane.y_axis)
@@ -114,11 +115,11 @@ def test_pose_in_plane_points_y_along_the_heading():
 
 def test_subsampling_keeps_first_and_last_tick_at_the_frame_rate():
     times = 0.002 * np.arange(1001)
-    indices = mv.subsample_indices(times, 30.0)
+    indices = geometry.subsample_indices(times, 30.0)
     assert indices[0] == 0 and indices[-1] == 1000
     assert np.allclose(np.diff(times[indices])[:-1], 1 / 30, atol=0.002)
     with pytest.raises(InvalidParameter, match=r"fps = 0.0: expected a positive frame rate"):
-        mv.subsample_indices(times, 0.0)
+        geometry.subsample_indices(times, 0.0)
 
 
 def test_missing_meshcat_raises_a_dualnav_error(monkeypatch, run):
@@ -150,7 +151,7 @@ def test_live_viewer_serves_on_loopback_and_checks_q(run):
             for c in commands
             if c["type"] == "set_transform" and c["path"] == "/meshcat/dualnav/goals/right"
         )
-        expected = mv.pose_in_plane(run.controller.plane, *run.ticks[-1].hand_goals[1])
+        expected = geometry.pose_in_plane(run.controller.plane, *run.ticks[-1].hand_goals[1])
         assert np.allclose(np.reshape(goal["matrix"], (4, 4)).T, expected, atol=1e-6)
         viewer.draw_scene(run.controller)
         viewer.play(run, realtime=False)
@@ -185,7 +186,7 @@ def test_animation_moves_the_sectors_with_their_hand_frames(run):
     with mv.LiveViewer(ctrl.robot) as viewer:
         viewer.draw_scene(run)
         animation = viewer.animation(run, fps=30.0)
-    indices = mv.subsample_indices(run.times, 30.0)
+    indices = geometry.subsample_indices(run.times, 30.0)
     for hand in ctrl.hands:
         clip = next(
             c
@@ -216,7 +217,7 @@ def test_page_holds_the_scene_and_one_key_per_frame(run, tmp_path):
     )
     (animation,) = [c for c in commands if c["type"] == "set_animation"]
     clips = {a["path"]: a["clip"] for a in animation["animations"]}
-    n_frames = len(mv.subsample_indices(run.times, 30.0))
+    n_frames = len(geometry.subsample_indices(run.times, 30.0))
     goal_keys = clips["/meshcat/dualnav/goals/right"]["tracks"][0]["keys"]
     assert len(goal_keys) == n_frames and all(c["fps"] == 30.0 for c in clips.values())
 
