@@ -147,6 +147,14 @@ def test_contradictory_constraints_are_relaxed_and_the_run_continues():
     assert all(t.reason for t in ticks)
     # the reason names the row that could not be met
     assert all("relaxed: hand_separation" in t.reason for t in ticks if t.status == "relaxed")
+    # ... and the joint bounds that held it: arm joints (which move the hands), the finger
+    # joints resting at their lower bounds do not move the row and are not named
+    finger_joints = {j for h in robot().description.hands for f in h.fingers for j in f.joints}
+    for t in ticks:
+        if t.status == "relaxed":
+            held = t.reason.split("held by the bounds of: ")[1].split("; ")[0].split(", ")
+            joints = [name.rsplit(" ", 1)[0] for name in held if not name.endswith("more")]
+            assert joints and not finger_joints & set(joints), t.reason
     assert min(joint_margin(t.q_next) for t in ticks) >= -JOINT_TOLERANCE
     assert min(t.finger_margins.min() for t in ticks) >= 0.0
     assert max(np.abs(t.velocity).max() for t in ticks) <= np.max(robot().model.velocityLimit)

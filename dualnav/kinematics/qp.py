@@ -181,8 +181,16 @@ def _checked(
     return x, "", slacks
 
 
-def _relaxed_rows(problem: IKProblem, row_slacks: FloatArray, shown: int = 3) -> str:
-    """``"; relaxed: <row> by <slack>, ..."``: the soft rows that needed the most slack."""
+def _relaxed_rows(
+    problem: IKProblem, x: FloatArray, row_slacks: FloatArray, shown: int = 3
+) -> str:
+    """``"; relaxed: <row> (slack s), ...; held by the bounds of: <joint> lower, ..."``.
+
+    The soft rows that needed the most slack, and the velocity bounds active in the relaxed
+    solution ``x`` on the joints that move the first of them, those it depends on most
+    first: the joint limits that kept it from being met. Without such a bound, the row
+    conflicts with another row.
+    """
     soft = np.flatnonzero(~problem.hard_rows)
     order = np.argsort(-row_slacks)[:shown]
     first_row = len(problem.names) - problem.hard_rows.size  # names: bounds, then rows
@@ -191,7 +199,22 @@ def _relaxed_rows(problem: IKProblem, row_slacks: FloatArray, shown: int = 3) ->
         for j in order
         if row_slacks[j] > FEASIBILITY_TOLERANCE
     ]
-    return f"; relaxed: {', '.join(parts)}" if parts else ""
+    if not parts:
+        return ""
+    # active bounds of the joints that move the most relaxed row, the strongest first
+    pull = np.abs(problem.G[soft[order[0]]])
+    pull = np.concatenate([pull, pull])  # lower bounds, then upper ones, as in names
+    bound_slacks = np.concatenate([x - problem.lb, problem.ub - x])
+    active = np.flatnonzero((bound_slacks <= ACTIVE_TOLERANCE) & (pull > 1e-9 * pull.max()))
+    active = active[np.argsort(-pull[active], kind="stable")]
+    held = [problem.names[i].removeprefix("velocity bound: ") for i in active[:shown]]
+    if active.size > shown:
+        held.append(f"{active.size - shown} more")
+    return f"; relaxed: {', '.join(parts)}" + (
+        f"; held by the bounds of: {', '.join(held)}"
+        if held
+        else "; no bound of its joints is active (it conflicts with another row)"
+    )
 
 
 def solve_ik(
@@ -257,7 +280,7 @@ def solve_ik(
             x, status = x_relaxed[:nv], RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
             slacks = problem.slacks(x)
-            reason += _relaxed_rows(problem, x_relaxed[nv:])
+            reason += _relaxed_rows(problem, x, x_relaxed[nv:])
         else:
             reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
     if x is None:
