@@ -181,9 +181,7 @@ def _checked(
     return x, "", slacks
 
 
-def _relaxed_rows(
-    problem: IKProblem, x: FloatArray, row_slacks: FloatArray, shown: int = 3
-) -> str:
+def _relaxed_rows(problem: IKProblem, x: FloatArray, row_slacks: FloatArray, shown: int = 3) -> str:
     """``"; relaxed: <row> (slack s), ...; held by the bounds of: <joint> lower, ..."``.
 
     The soft rows that needed the most slack, and the velocity bounds active in the relaxed
