@@ -268,3 +268,48 @@ def test_a_finger_driven_onto_its_hand_with_d_min_0_stops_with_a_reason(tmp_path
     assert metrics["status"] == "diverged" and "d_min = 0" in metrics["message"]
     assert metrics["agents"]["f1"]["final_position_error"] < 1e-3  # it got to its goal
     assert "dualnav: warning: the run stopped early" in err
+
+
+@pytest.mark.parametrize(
+    "make_out, reason",
+    [
+        (lambda tmp: tmp / "afile", "File exists"),
+        (lambda tmp: tmp / "afile" / "sub", "Not a directory"),
+    ],
+)
+def test_an_output_path_that_cannot_be_a_folder_is_one_line_exit_2(
+    make_out, reason, tmp_path, capsys
+):
+    (tmp_path / "afile").write_text("not a folder")
+    out = make_out(tmp_path)
+    code, _, err = run_cli(["simulate", "s0-fingers-dmin", "--out", str(out)], capsys)
+    assert code == 2
+    assert err == (
+        f"dualnav: error: output directory {str(out)!r} cannot be created: {reason}; "
+        "expected a writable folder path (--out)\n"
+    )
+
+
+def test_the_default_output_folder_is_one_safe_folder_named_after_the_scenario(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    text = FINGERS.replace("duration = 50.0", "duration = 0.1")
+    first = text.splitlines()[0]
+    assert first.startswith("name = ")
+    path = tmp_path / "named.toml"
+    path.write_text(text.replace(first, 'name = "my run: v2/final"', 1))
+    code, _, err = run_cli(["simulate", str(path), "--no-plot", "--quiet"], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["my_run__v2_final"]
+    assert (tmp_path / "out" / "my_run__v2_final" / "metrics.json").is_file()
+
+
+def test_a_bad_scenario_leaves_no_empty_output_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    text = builtin_text("robot", "grasp").replace("left.index = ", "left.nosuch = ")
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code, _, err = run_cli(["run", str(path), "--quiet"], capsys)
+    assert code == 2 and "has no such finger" in err
+    assert not (tmp_path / "out").exists()

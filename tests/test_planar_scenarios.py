@@ -52,7 +52,7 @@ def test_dual_arm_scenarios_converge_without_collision(runs, name):
     assert not metrics["collision"]
     for agent in metrics["agents"].values():
         assert agent["final_position_error"] < 0.01
-        assert agent["final_heading_error"] < 0.05
+        assert abs(agent["final_heading_error"]) < 0.05
 
 
 def test_fig2_keeps_clear_of_both_obstacles(runs):
@@ -107,6 +107,45 @@ def test_dynamic_scenarios_converge_without_collision(runs, name):
         assert agent["min_distance_to_agents"] > 0.0  # centre distance minus both radii
 
 
+# EQUATIONS.md §V-C, C_R1 and C_R1_cross: final |q - q_d| [m], final heading error [rad]
+# (wrapped theta - theta_d), per agent; min pair centre distance [m]
+SPEC_V_C = {
+    "s1-pass": ([8.4e-5, 8.4e-5, 1.7e-3, 1.7e-3], [-0.37, -0.37, -0.12, -0.12], 0.0301),
+    "s1-cross": ([1.8e-3] * 4, [0.081] * 4, 0.0321),
+}
+
+
+@pytest.mark.parametrize("name", ["s1-pass", "s1-cross"])
+def test_dynamic_scenarios_reproduce_the_spec_table(runs, name):
+    errors, headings, distance = SPEC_V_C[name]
+    metrics, _ = runs(name)
+    agents = list(metrics["agents"].values())
+    for agent, error, heading in zip(agents, errors, headings, strict=True):
+        assert agent["final_position_error"] == pytest.approx(error, rel=0.1)
+        assert agent["final_heading_error"] == pytest.approx(heading, abs=0.02)
+    radius = 0.01  # every agent's (§C.4)
+    closest = min(a["min_distance_to_agents"] for a in agents) + 2 * radius
+    assert closest == pytest.approx(distance, abs=5e-4)
+
+
+def test_dynamic_motion_does_not_depend_on_the_output_interval(tmp_path):
+    """SCENARIOS.md §1: dt is the output interval; the law is held over 2 ms at most."""
+    text = builtin_text("planar", "s1-cross").replace("duration = 200.0", "duration = 4.0")
+    tables = {}
+    for dt in ("0.01", "0.002"):
+        out = tmp_path / dt
+        run_planar("cross", text.replace("dt = 0.01", f"dt = {dt}"), out, plot=False)
+        rows = list(csv.reader(open(out / "trajectory.csv")))[1:]
+        tables[dt] = np.array(rows, dtype=float)
+    coarse, fine = tables["0.01"], tables["0.002"][::5]
+    assert coarse.shape == fine.shape == (401, 1 + 4 * 7)  # x y theta v phi u omega
+    np.testing.assert_allclose(coarse[:, 0], fine[:, 0], atol=1e-12)
+    moved = np.abs(coarse[-1, 1:] - coarse[0, 1:]).max()
+    assert moved > 0.05  # the agents did move
+    states = [c for c in range(1, coarse.shape[1]) if (c - 1) % 7 < 4]  # x, y, theta, v
+    np.testing.assert_allclose(coarse[:, states], fine[:, states], atol=1e-9)
+
+
 def test_reading_r0_leaves_every_vehicle_where_it_started(tmp_path):
     text = builtin_text("planar", "s1-pass").replace('reading = "R1"', 'reading = "R0"')
     text = text.replace("duration = 200.0", "duration = 5.0")
@@ -145,11 +184,16 @@ def test_logged_phi_and_controls_equal_the_law_at_the_logged_state(runs, name):
                 )
 
 
-def test_dynamic_logged_controls_equal_the_law(runs):
+def test_dynamic_logged_controls_equal_the_law(tmp_path):
+    """With dt at the control period (2 ms), theta_nh's rate comes from consecutive rows."""
     from dualnav.navigation.dynamic import ThetaNhRate
 
-    _, out = runs("s1-pass")
-    scenario = load_planar_scenario("s1-pass", builtin_text("planar", "s1-pass"))
+    text = builtin_text("planar", "s1-pass").replace("dt = 0.01", "dt = 0.002")
+    text = text.replace("duration = 200.0", "duration = 20.0")
+    assert "dt = 0.002" in text
+    run_planar("s1-pass", text, tmp_path, plot=False)
+    out = tmp_path
+    scenario = load_planar_scenario("s1-pass", text)
     law = scenario.build_law()
     rows = list(csv.DictReader(open(out / "trajectory.csv")))
     names = scenario.names
@@ -201,3 +245,17 @@ def test_trajectory_header_follows_the_spec(runs):
     assert header == ["t"] + [
         f"{n}.{c}" for n in ("leader", "follower") for c in ("x", "y", "theta", "phi", "u", "omega")
     ]
+
+
+@pytest.mark.parametrize("law", ["s0-fingers-dmin", "s1-cross"])
+def test_rows_are_every_dt_also_when_duration_is_not_a_multiple(tmp_path, law):
+    """SCENARIOS.md §1: one row per output sample, every dt from t = 0 (as `dualnav run`)."""
+    text = builtin_text("planar", law)
+    old_duration = next(line for line in text.splitlines() if line.startswith("duration"))
+    old_dt = next(line for line in text.splitlines() if line.startswith("dt"))
+    text = text.replace(old_duration, "duration = 2.0").replace(old_dt, "dt = 0.03")
+    metrics, _ = run_planar(law, text, tmp_path, plot=False)
+    times = np.array([float(r["t"]) for r in csv.DictReader(open(tmp_path / "trajectory.csv"))])
+    assert times.size == 67  # 0, 0.03, ..., 1.98
+    np.testing.assert_allclose(times, 0.03 * np.arange(67), rtol=0, atol=1e-12)
+    assert metrics["simulated_time"] == pytest.approx(1.98)

@@ -74,7 +74,7 @@ def test_hands_converge_within_2cm_and_0_1rad(runs, name):
     for hand in ("left", "right"):
         agent = metrics["agents"][hand]
         assert agent["final_position_error"] < 0.02, (hand, agent)
-        assert agent["final_heading_error"] < 0.1, (hand, agent)
+        assert abs(agent["final_heading_error"]) < 0.1, (hand, agent)
 
 
 def test_obstacle_is_avoided(runs):
@@ -98,3 +98,21 @@ def test_unreachable_finger_goals_stop_strictly_inside(runs, name, key):
         if label.startswith("left."):
             assert agent["min_margin"][key] > 0
             assert agent["final_position_error"] > 5e-3  # outside: not reached
+
+
+def test_hand_distance_metrics_follow_the_planar_definitions(runs):
+    """SCENARIOS.md §1 fields in a robot run: the distance between §C hands is the centre
+    distance minus both radii; the heading error is wrapped and signed (theta - theta_d)."""
+    run, metrics = runs("dynamic-hands")
+    radii = run.controller.hand_nav.radii
+    assert np.all(radii > 0)
+    states = np.array([t.hand_states for t in run.ticks])
+    centres = np.linalg.norm(states[:, 0, :2] - states[:, 1, :2], axis=1).min()
+    for name in ("left", "right"):
+        agent = metrics["agents"][name]
+        assert agent["min_distance_to_agents"] == pytest.approx(centres - radii.sum(), abs=1e-12)
+    final = run.ticks[-1]
+    for i, name in enumerate(run.controller.hand_names):
+        error = final.hand_states[i, 2] - final.hand_goals[i, 2]
+        wrapped = (error + np.pi) % (2 * np.pi) - np.pi
+        assert metrics["agents"][name]["final_heading_error"] == pytest.approx(wrapped, abs=1e-12)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +14,49 @@ import numpy as np
 
 from dualnav.control.planar_scenario import PlanarScenario
 from dualnav.control.planar_simulator import PlanarResult
+from dualnav.errors import DualnavError, InvalidParameter
 from dualnav.navigation.core import wrap_angle
+
+
+def default_output_dir(name: str) -> Path:
+    """``out/NAME``, the scenario's free-text name made a single safe folder name.
+
+    Characters other than letters, digits, ``.``, ``_`` and ``-`` become ``_`` (a name
+    such as ``"my run: v2/final"`` must not create nested folders).
+    """
+    safe = re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "run"
+    return Path("out") / safe
+
+
+@contextlib.contextmanager
+def output_dir(out_dir: Path | None, name: str) -> Iterator[Path]:
+    """Create the output folder (``out_dir``, else :func:`default_output_dir`) for a run.
+
+    A folder that cannot be created raises :class:`~dualnav.errors.InvalidParameter` naming
+    it and why; if the run then fails with a :class:`~dualnav.errors.DualnavError` before
+    writing anything, the folders created here are removed again.
+    """
+    out = out_dir if out_dir is not None else default_output_dir(name)
+    created = []  # the folders mkdir will make, deepest first
+    try:
+        folder = out
+        while not folder.exists() and folder != folder.parent:
+            created.append(folder)
+            folder = folder.parent
+        out.mkdir(parents=True, exist_ok=True)
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise InvalidParameter(
+            f"output directory {str(out)!r} cannot be created: {reason}; expected a "
+            "writable folder path (--out)"
+        ) from exc
+    try:
+        yield out
+    except DualnavError:
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if still empty
+        raise
 
 
 def trajectory_columns(scenario: PlanarScenario) -> list[str]:
@@ -75,7 +120,7 @@ def planar_metrics(scenario: PlanarScenario, result: PlanarResult) -> dict[str, 
         error = float(np.linalg.norm(final_states[i, :2] - final_goals[i, :2]))
         heading = None
         if scenario.law != "fingers":
-            heading = abs(wrap_angle(float(final_states[i, 2] - final_goals[i, 2])))
+            heading = wrap_angle(float(final_states[i, 2] - final_goals[i, 2]))  # signed
         min_agents = _finite_or_none(float(tracker.min_agent_distance[i]))
         min_obstacle = _finite_or_none(float(tracker.min_obstacle_clearance[i]))
         if (min_agents is not None and min_agents <= 0) or (

@@ -5,7 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from dualnav.control.planar_outputs import planar_metrics, write_metrics, write_trajectory
+from dualnav.control.planar_outputs import (
+    output_dir,
+    planar_metrics,
+    write_metrics,
+    write_trajectory,
+)
 from dualnav.control.planar_scenario import load_planar_scenario
 from dualnav.control.planar_simulator import ProgressCallback, simulate_planar
 
@@ -30,9 +35,8 @@ def run_planar(
         The metrics and the output directory.
     """
     scenario = load_planar_scenario(source, text)
-    out = out_dir if out_dir is not None else Path("out") / scenario.name
-    out.mkdir(parents=True, exist_ok=True)
-    result = simulate_planar(scenario, progress=progress)
+    with output_dir(out_dir, scenario.name) as out:
+        result = simulate_planar(scenario, progress=progress)
     metrics = planar_metrics(scenario, result)
     if not timing:  # the only field that differs between two runs of the same file
         metrics["wall_time_s"] = None

@@ -11,9 +11,11 @@ Integration methods, chosen per law:
   leaves the free space (a factor of the navigation function <= 0) is rejected and halved:
   the simulated agents never cross an obstacle or a finger constraint. The step ends
   exactly on every output time, where the logged control is the law at the logged state.
-* **§C dynamic (stateful law): sample and hold at the control period ``dt``**, as on a
-  robot. At each sample the law is evaluated, with :math:`\dot\theta_{nh}` the backward
-  difference of the sampled :math:`\theta_{nh}` (§C.3); over the period the velocity
+* **§C dynamic (stateful law): sample and hold at a control period of at most 2 ms**
+  (:data:`MAX_CONTROL_PERIOD`, the fixed step of EQUATIONS.md §V-C; ``dt`` divided into
+  equal periods), as on a robot. At each sample the law is evaluated, with
+  :math:`\dot\theta_{nh}` the backward difference of the sampled :math:`\theta_{nh}`
+  (§C.3); the logged control is the one sampled at the row's time. Over the period the velocity
   equation :math:`\dot v = -a v + b` is integrated exactly (it is stiff: a = |S|+M+g ~ 200/s),
   for R0 with the set-valued sgn(v) (v stops at 0 and stays there), and the position by
   sub-steps of at most the displacement limit.
@@ -49,6 +51,10 @@ _DIVERGENCE_HINTS = {
     "makes the law stiff there",
     "dynamic": "check the gains against dt",
 }
+#: Longest period [s] over which the §C law is held: EQUATIONS.md §V-C's fixed step. An
+#: output interval ``dt`` longer than this is split into equal control periods, so that the
+#: motion does not depend on ``dt`` (SCENARIOS.md §1: ``dt`` is the output interval).
+MAX_CONTROL_PERIOD = 2e-3
 
 
 @dataclass
@@ -169,11 +175,13 @@ class _Recorder:
 
 
 def _output_times(duration: float, dt: float) -> np.ndarray:
+    """``0, dt, 2 dt, ...`` up to ``duration`` (SCENARIOS.md §1: a row every ``dt``).
+
+    When ``duration`` is not a multiple of ``dt`` the run ends at the last multiple below
+    it, as ``dualnav run`` does.
+    """
     n = int(math.floor(duration / dt + 1e-9))
-    times = dt * np.arange(n + 1)
-    if duration - times[-1] > 1e-9 * max(1.0, duration):
-        times = np.append(times, duration)
-    return times
+    return dt * np.arange(n + 1)
 
 
 def simulate_planar(
@@ -414,39 +422,45 @@ class _DynamicRun(_Run):
         self._goals = np.array([a.goal for a in self.scenario.agents], dtype=float)
         self._radii = np.array([a.radius for a in self.scenario.agents], dtype=float)
         self._r_w = self.law.params.workspace_radius
+        self.period = self.scenario.dt  # the control period [s], set by loop()
 
     def sample(self, states: np.ndarray) -> list[Any]:
         out = []
         for i in range(self.n):
             # omega is affine in the rate (law 6): one evaluation gives theta_nh and the rest.
             c = self.law.control(i, states, 0.0)
-            rate = self.rates[i].update(c.theta_nh, self.scenario.dt)
+            rate = self.rates[i].update(c.theta_nh, self.period)
             out.append(replace(c, omega=c.omega + rate) if rate else c)
         return out
 
     def loop(self) -> None:
         states = self.scenario.start_states()
         self.tracker.update(states[:, :2], None)
+        dt = self.scenario.dt
+        holds = max(1, math.ceil(dt / MAX_CONTROL_PERIOD - 1e-9))  # control periods per row
+        self.period = dt / holds
         for row, t in enumerate(self.times):
-            try:
-                controls = self.sample(states)
-            except ConstraintViolation as exc:
-                self.status = "collision"
-                self.message = f"at t = {t:.6g} s: {exc}"
-                return
-            self.recorder.add(
-                float(t),
-                states,
-                [c.phi for c in controls],
-                np.array([[c.u, c.omega] for c in controls]),
-                self._goals,
-            )
-            if row + 1 == len(self.times):
-                return
-            period = float(self.times[row + 1] - t)
-            states = self.hold(states, controls, float(t), period)
-            if self.status != "completed":
-                return
+            for k in range(holds):
+                now = float(t) + k * self.period
+                try:
+                    controls = self.sample(states)
+                except ConstraintViolation as exc:
+                    self.status = "collision"
+                    self.message = f"at t = {now:.6g} s: {exc}"
+                    return
+                if k == 0:
+                    self.recorder.add(
+                        float(t),
+                        states,
+                        [c.phi for c in controls],
+                        np.array([[c.u, c.omega] for c in controls]),
+                        self._goals,
+                    )
+                    if row + 1 == len(self.times):
+                        return
+                states = self.hold(states, controls, now, self.period)
+                if self.status != "completed":
+                    return
             self.report(float(t))
 
     def hold(self, states: np.ndarray, controls: list[Any], t: float, period: float) -> np.ndarray:

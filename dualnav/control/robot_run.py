@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from dualnav.control.controller import Controller, Tick
-from dualnav.control.planar_outputs import write_metrics
+from dualnav.control.planar_outputs import output_dir, write_metrics
 from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario
 from dualnav.navigation.core import wrap_angle
 
@@ -167,14 +167,18 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     separation = min((t.hand_separation for t in ticks), default=math.inf)
     obstacles = ctrl.scenario.obstacles
     collision = False
+    # §C hands are disks (SCENARIOS.md §1: centre distance minus both radii); §A ones points
+    radii = getattr(ctrl.hand_nav, "radii", None)
+    radii = np.zeros(len(ctrl.hand_names)) if radii is None else np.asarray(radii, float)
     for i, name in enumerate(ctrl.hand_names):
         xy = hand_states[:, i, :2]
         goal = final.hand_goals[i]
         others = [
-            np.min(np.linalg.norm(xy - hand_states[:, j, :2], axis=1))
+            float(np.min(np.linalg.norm(xy - hand_states[:, j, :2], axis=1))) - radii[i] - radii[j]
             for j in range(len(ctrl.hand_names))
             if j != i
         ]
+        collision = collision or any(d <= 0 for d in others)
         clearance = (
             min(float(np.min(np.linalg.norm(xy - o.center, axis=1))) - o.radius for o in obstacles)
             if obstacles
@@ -183,7 +187,7 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
         collision = collision or clearance <= 0
         agents[name] = {
             "final_position_error": float(np.linalg.norm(final.hand_states[i, :2] - goal[:2])),
-            "final_heading_error": abs(wrap_angle(float(final.hand_states[i, 2] - goal[2]))),
+            "final_heading_error": wrap_angle(float(final.hand_states[i, 2] - goal[2])),
             "min_distance_to_agents": _none_if_inf(min(others, default=math.inf)),
             "min_obstacle_clearance": _none_if_inf(clearance),
             "min_margin": None,
@@ -266,17 +270,16 @@ def run_robot_scenario(
     if source and not source.startswith("built-in"):  # robot paths are relative to the file
         scenario = replace(scenario, base_dir=Path(source).parent)
     robot = load_robot_for(scenario)
-    out = out_dir if out_dir is not None else Path("out") / scenario.name
-    out.mkdir(parents=True, exist_ok=True)
     live = None
-    if viewer:
-        from dualnav.viz.meshcat_viewer import LiveViewer
+    with output_dir(out_dir, scenario.name) as out:
+        if viewer:
+            from dualnav.viz.meshcat_viewer import LiveViewer
 
-        live = LiveViewer(robot)
-        print(f"meshcat viewer: {live.url}")
-    run = simulate_robot(
-        scenario, robot, progress=progress, on_tick=live.follow if live is not None else None
-    )
+            live = LiveViewer(robot)
+            print(f"meshcat viewer: {live.url}")
+        run = simulate_robot(
+            scenario, robot, progress=progress, on_tick=live.follow if live is not None else None
+        )
     metrics = robot_metrics(run)
     if not timing:
         metrics["wall_time_s"] = None
