@@ -244,6 +244,7 @@ BAD_SCENARIOS = [
             "fingertip left.index starts outside its allowed set",
             "finger left.index: angle",
             "expected |theta| < half_angle = 15 deg",
+            "no posture of the finger's joints within their limits reaches the set",
         ],
     ),
     (

@@ -204,13 +204,18 @@ def build_finger_agents(
 
 
 def build_finger_laws(
-    hands: list[Any], agents: list[FingerAgent], finger_params: Any, positions: np.ndarray
+    hands: list[Any],
+    agents: list[FingerAgent],
+    finger_params: Any,
+    positions: np.ndarray,
+    unreachable: frozenset[str] | set[str] = frozenset(),
 ) -> list[tuple[Any, list[int]]]:
     """One law (12) per hand with fingers, and the indices of its agents in ``agents``.
 
     Fingers without a goal hold their start position ``positions[i]`` (relative to the
     hand, ``(F, 3)``). Each law is evaluated once at the start: a fingertip outside its
-    allowed set is a ScenarioError naming it and the violated constraint.
+    allowed set is a ScenarioError naming it and the violated constraint (and, for the
+    labels in ``unreachable``, that no posture of its joints reaches the set).
     """
     laws: list[tuple[Any, list[int]]] = []
     start = 0
@@ -245,7 +250,13 @@ def build_finger_laws(
             try:
                 law.evaluate(j, local)
             except ConstraintViolation as exc:
+                hint = (
+                    "; no posture of the finger's joints within their limits reaches the set"
+                    if agents[i].label in unreachable
+                    else ""
+                )
                 raise ScenarioError(
-                    f"fingers: fingertip {agents[i].label} starts outside its allowed set: {exc}"
+                    f"fingers: fingertip {agents[i].label} starts outside its allowed set: "
+                    f"{exc}{hint}"
                 ) from exc
     return laws

@@ -36,6 +36,7 @@ from dualnav.control.agents import (
     check_hand_names,
     law_params,
 )
+from dualnav.control.finger_preshape import preshape_fingers
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
@@ -54,6 +55,10 @@ from dualnav.kinematics import (
 from dualnav.robot_models.description import WorkPlane
 
 __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
+
+#: A fingertip's velocity target moves it at most this fraction of its distance to the goal
+#: per control period (the discrete-time stability cap of law (12); see command_fingers).
+GOAL_STEP_FRACTION = 0.5
 
 
 @dataclass
@@ -102,7 +107,9 @@ class Controller:
     Args:
         robot: a loaded :class:`~dualnav.robot_models.Robot`.
         scenario: goals, laws, parameters and QP settings.
-        q0: start configuration, shape ``(nq,)``; ``None``: the scenario's initial one.
+        q0: start configuration, shape ``(nq,)``; ``None``: the scenario's initial one, with
+            the fingers whose tips it puts outside their sets pre-shaped into them
+            (:mod:`~dualnav.control.finger_preshape`).
             It fixes the work plane's default origin, the height/tilt references and the
             goals of the fingers the scenario does not name.
     """
@@ -110,9 +117,10 @@ class Controller:
     def __init__(self, robot: Any, scenario: RobotScenario, q0: np.ndarray | None = None) -> None:
         self.robot = robot
         self.scenario = scenario
+        self._unreachable_sets: set[str] = set()  # fingers the start could not pre-shape
         self.dt = scenario.dt
         model = robot.model
-        self.q0 = initial_configuration(robot, scenario) if q0 is None else self._check_q(q0)
+        self.q0 = self._start_configuration() if q0 is None else self._check_q(q0)
         self.configuration = Configuration(model, q=self.q0)
         description = robot.description
         self.hands = list(description.hands)
@@ -159,6 +167,18 @@ class Controller:
             )
         return q.copy()
 
+    def _start_configuration(self) -> np.ndarray:
+        """The scenario's start, with fingers outside their sets pre-shaped into them."""
+        sc = self.scenario
+        q = initial_configuration(self.robot, sc)
+        hands = list(self.robot.description.hands)
+        agents, tips = build_finger_agents(hands, sc, law_params("fingers", sc.finger_params))
+        labels = [agent.label for agent in agents]
+        q, self._unreachable_sets = preshape_fingers(
+            self.robot, hands, tips, labels, q, set(sc.initial_joints)
+        )
+        return q
+
     def _work_plane(self, default: WorkPlane) -> WorkPlane:
         spec = self.scenario.work_plane or {}
         x_axis = spec.get("x_axis", default.x_axis)
@@ -202,8 +222,9 @@ class Controller:
         )
         positions = self.measure_fingers(self.configuration)
         self.finger_laws = build_finger_laws(
-            self.hands, self.fingers, self.finger_params, positions
+            self.hands, self.fingers, self.finger_params, positions, self._unreachable_sets
         )
+        self._finger_goal_rows = [law.goals.tolist() for law, _ in self.finger_laws]
 
     def _build_qp(self) -> None:
         sc = self.scenario
@@ -362,7 +383,12 @@ class Controller:
         finger_phi = np.full(n_f, np.nan)
         max_speed = self.scenario.finger_max_speed
         targets = self._finger_targets
-        for law, idx in self.finger_laws:
+        # Law (12) is continuous-time; sampled at dt it overshoots the goal once K times its
+        # stiffness there exceeds 1/dt (with K = 1 a finger held at its start oscillates,
+        # growing tenfold a tick). The target never asks for more than a fraction of the
+        # distance to the goal per period; far from the goal max_speed binds first.
+        step_limit = GOAL_STEP_FRACTION / self.dt
+        for (law, idx), goal_rows in zip(self.finger_laws, self._finger_goal_rows, strict=True):
             ldim = law.goals.shape[1]
             hand = slice(idx[0], idx[0] + len(idx))  # a hand's fingers are consecutive
             rows = positions[hand, :ldim].tolist()  # Python floats: the law's hot path
@@ -380,7 +406,8 @@ class Controller:
                 u = [gain * g for g in gradient]
                 commanded.append(u)
                 norm = math.sqrt(sum(c * c for c in u))
-                sent.append([c * (max_speed / norm) for c in u] if norm > max_speed else u)
+                cap = min(max_speed, step_limit * math.dist(rows[j], goal_rows[j]))
+                sent.append([c * (cap / norm) for c in u] if norm > cap else u)
             finger_controls[hand, :ldim] = commanded
             targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
         if self.finger_task is not None:
