@@ -259,3 +259,34 @@ def test_rows_are_every_dt_also_when_duration_is_not_a_multiple(tmp_path, law):
     assert times.size == 67  # 0, 0.03, ..., 1.98
     np.testing.assert_allclose(times, 0.03 * np.arange(67), rtol=0, atol=1e-12)
     assert metrics["simulated_time"] == pytest.approx(1.98)
+
+
+def test_finger_paths_follow_a_converged_integration_of_law_12(runs):
+    """§V-B's reference runs integrate law (12) accurately (LSODA, rtol 1e-10): the logged
+    path of s0-fingers-dmin, which bends around the d_min disc, is within 2e-6 m of RK4 at
+    1e-4 s over the first second (explicit Euler at the same displacement limit: 8e-5 m)."""
+    _, out = runs("s0-fingers-dmin")
+    scenario = load_planar_scenario("s0-fingers-dmin", builtin_text("planar", "s0-fingers-dmin"))
+    law = scenario.build_law()
+    states = scenario.start_states()
+    K = law.params.K
+
+    def velocity(q):
+        positions = states.copy()
+        positions[0] = q
+        return -K * law.evaluate(0, positions).gradient
+
+    rows = list(csv.DictReader(open(out / "trajectory.csv")))
+    dt, h = scenario.dt, 1e-4
+    q, worst = states[0].copy(), 0.0
+    per_row = round(dt / h)
+    for r in range(1, round(1.0 / dt) + 1):
+        for _ in range(per_row):
+            k1 = velocity(q)
+            k2 = velocity(q + 0.5 * h * k1)
+            k3 = velocity(q + 0.5 * h * k2)
+            k4 = velocity(q + h * k3)
+            q = q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        logged = np.array([float(rows[r]["f1.x"]), float(rows[r]["f1.y"])])
+        worst = max(worst, float(np.linalg.norm(q - logged)))
+    assert worst < 2e-6

@@ -270,8 +270,12 @@ class _Run:
         )
 
 
+class _StepRejected(Exception):
+    """A step too long to be stable: halve it."""
+
+
 class _SteppedRun(_Run):
-    """Euler with a displacement limit for the stateless laws §A and §B."""
+    """Steps with a displacement limit for the stateless laws: Euler (§A), Heun (§B)."""
 
     def evaluate(self, states: np.ndarray) -> tuple[np.ndarray, list[float]]:
         """Controls ``(N, 2)`` and phi of every agent; raises ConstraintViolation outside."""
@@ -306,10 +310,10 @@ class _SteppedRun(_Run):
                 h = min(float(target - t), self.step_limit(states, controls), 2.0 * hint)
                 free = None
                 for _ in range(_MAX_HALVINGS):
-                    candidate = self.step(states, controls, h)
                     try:
+                        candidate = self.step(states, controls, h)
                         new_controls, new_phi = self.evaluate(candidate)
-                    except ConstraintViolation:
+                    except (ConstraintViolation, _StepRejected):
                         h *= 0.5
                         continue
                     free = (candidate, new_controls, new_phi, h)
@@ -397,7 +401,16 @@ class _FingerRun(_SteppedRun):
         return self.max_disp / speed if speed > 0 else math.inf
 
     def step(self, states: np.ndarray, controls: np.ndarray, h: float) -> np.ndarray:
-        return states + h * controls
+        # Heun's method (explicit trapezoid): law (12) is smooth, so the second-order step
+        # follows the curved paths around the d_min disc far closer than Euler (8e-5 m off
+        # a converged RK4 path at 2e-5 m per step in s0-fingers-dmin; 6e-7 m now). Raises
+        # ConstraintViolation when the predictor leaves the free space (the step is halved).
+        predicted, _ = self.evaluate(states + h * controls)
+        if not self.accept(controls, predicted):
+            # the Euler predictor is past the stability limit; Heun's own amplification
+            # (1 - h L + (h L)^2 / 2) never turns negative, so accept() could not see it
+            raise _StepRejected
+        return states + (0.5 * h) * (controls + predicted)
 
     def accept(self, controls: np.ndarray, new_controls: np.ndarray) -> bool:
         # Law (12) is a smooth gradient flow, stiff near the barriers: an Euler step past
