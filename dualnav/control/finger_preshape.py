@@ -74,7 +74,7 @@ def preshape_fingers(
         values = ", ".join(f"{name} = {q[_q_index(model, name)]:.4f}" for name in joints)
         warnings.warn(
             f"fingers.{labels[i]}: the fingertip starts outside its allowed set in the "
-            f"robot's start posture; it starts pre-shaped inside it: {values} [rad] (set "
+            f"robot's start posture; it starts pre-shaped inside it: {values} [rad or m] (set "
             "them in [initial] joints to choose another start)",
             DualnavWarning,
             stacklevel=2,
