@@ -301,8 +301,8 @@ def test_the_default_output_folder_is_one_safe_folder_named_after_the_scenario(
     path.write_text(text.replace(first, 'name = "my run: v2/final"', 1))
     code, _, err = run_cli(["simulate", str(path), "--no-plot", "--quiet"], capsys)
     assert code == 0, err
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["my_run__v2_final"]
-    assert (tmp_path / "out" / "my_run__v2_final" / "metrics.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["my run: v2_final"]
+    assert (tmp_path / "out" / "my run: v2_final" / "metrics.json").is_file()
 
 
 def test_a_bad_scenario_leaves_no_empty_output_folder(tmp_path, capsys, monkeypatch):

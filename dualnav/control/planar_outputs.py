@@ -19,13 +19,14 @@ from dualnav.navigation.core import wrap_angle
 
 
 def default_output_dir(name: str) -> Path:
-    """``out/NAME``, the scenario's free-text name made a single safe folder name.
+    """``out/NAME``, the scenario's free-text name made a single folder name.
 
-    Characters other than letters, digits, ``.``, ``_`` and ``-`` become ``_`` (a name
-    such as ``"my run: v2/final"`` must not create nested folders).
+    Path separators and control characters (NUL among them) become ``_``: a name such as
+    ``"my run: v2/final"`` must not create nested folders (``out/my run: v2_final``);
+    ``""``, ``"."`` and ``".."`` become ``run``.
     """
-    safe = re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "run"
-    return Path("out") / safe
+    safe = re.sub(r"[/\\\x00-\x1f\x7f]", "_", name)
+    return Path("out") / (safe if safe not in ("", ".", "..") else "run")
 
 
 @contextlib.contextmanager
