@@ -37,7 +37,9 @@ def builtin_text(kind: str, name: str) -> str:
 def resolve(kind: str, name_or_path: str) -> tuple[str, str]:
     """``(source label, TOML text)`` for a path to a file or a built-in name."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists() or "/" in name_or_path:
+    # a folder that happens to carry a built-in's name (say an earlier `--out grasp`) is
+    # not a scenario file
+    if path.suffix == ".toml" or path.is_file() or "/" in name_or_path:
         try:
             return str(path), path.read_text(encoding="utf-8")
         except FileNotFoundError:

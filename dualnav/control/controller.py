@@ -184,15 +184,20 @@ class Controller:
         x_axis = spec.get("x_axis", default.x_axis)
         y_axis = spec.get("y_axis", default.y_axis)
         origin = spec.get("origin", default.origin)
-        if origin is None:
-            positions = [self.configuration.get_frame_position(h.frame) for h in self.hands]
-            origin = np.mean(positions, axis=0)
         try:
-            return WorkPlane(
-                origin=np.asarray(origin, float),
+            plane = WorkPlane(
+                origin=None if origin is None else np.asarray(origin, float),
                 x_axis=np.asarray(x_axis, float),
                 y_axis=np.asarray(y_axis, float),
             )
+            if origin is None:
+                # §D.1's default: the plane through the world origin's normal line, at the
+                # hands' mean start height along the normal (for the world's horizontal
+                # axes, o_w = (0, 0, mean z))
+                positions = [self.configuration.get_frame_position(h.frame) for h in self.hands]
+                height = float(np.mean(positions, axis=0) @ plane.normal)
+                plane = WorkPlane(height * plane.normal, plane.x_axis, plane.y_axis)
+            return plane
         except InvalidParameter as exc:
             raise ScenarioError(f"work_plane: {exc}") from exc
 

@@ -153,7 +153,8 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     ctrl = run.controller
     model = ctrl.robot.model
     ticks = run.ticks
-    qs = np.array([t.q for t in ticks] + [ticks[-1].q_next]) if ticks else np.zeros((0, model.nq))
+    # the trajectory.csv rows (the measured q of each tick), so the figure can be re-derived
+    qs = np.array([t.q for t in ticks]) if ticks else np.zeros((0, model.nq))
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
     bounded = np.isfinite(lower) & np.isfinite(upper) & (upper < 1e10)
     joint_margin = (

@@ -127,7 +127,7 @@ class RobotScenario:
 def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotScenario:
     """Read and validate a robot scenario: a file, a built-in name, or ``text`` if given."""
     base = Path(".")
-    if text is None and not Path(source).exists():
+    if text is None and not Path(source).is_file():
         from dualnav.control.builtin import builtin_names, builtin_text
 
         if str(source) in builtin_names("robot"):
@@ -138,6 +138,8 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise ScenarioError(f"{path}: no such file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{path}: cannot read the file ({exc})") from exc
         base = path.parent
     root = Table(parse_toml(text, str(source)), "")
     name = root.string("name", "robot-scenario")

@@ -188,8 +188,9 @@ class WorkPlane:
     """The plane the hands move in (EQUATIONS.md §D.1), in the world frame.
 
     Attributes:
-        origin: ``o_w`` [m], shape ``(3,)``; ``None``: the hands' mean start height above
-            the world origin.
+        origin: ``o_w`` [m], shape ``(3,)``; ``None``: on the normal through the world
+            origin, at the hands' mean start height along it (§D.1: the horizontal plane
+            at the hands' start height, ``(0, 0, mean z)`` for the default axes).
         x_axis: ``e_x``, shape ``(3,)``.
         y_axis: ``e_y``, shape ``(3,)``, orthogonal to ``e_x``.
     """
