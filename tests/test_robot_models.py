@@ -146,7 +146,7 @@ def load_error(
 
 
 def test_bundled_names_are_listed_and_load_offline(bimanual, alex):
-    assert list_robots() == [BIMANUAL, ALEX]
+    assert list_robots() == [BIMANUAL, ALEX, "baxter"]
     assert bimanual.model.nq == 26 and len(bimanual.hands) == 2
     assert alex.model.nq == 39 and [len(h.fingers) for h in alex.hands] == [5, 5]
     assert len(alex.visual_model.geometryObjects) > 0
@@ -376,8 +376,8 @@ def test_unknown_robot_name():
     with pytest.raises(RobotDescriptionError) as info:
         load_robot("dualnav-bimanul")
     assert str(info.value) == (
-        "robot 'dualnav-bimanul': not a bundled robot (dualnav-bimanual, alex_psyonic_hands) "
-        "and not a robot description file"
+        "robot 'dualnav-bimanul': not a bundled robot (dualnav-bimanual, alex_psyonic_hands, "
+        "baxter) and not a robot description file"
     )
 
 

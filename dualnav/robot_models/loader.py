@@ -31,6 +31,7 @@ _DATA = Path(__file__).parent / "data"
 BUNDLED: dict[str, Path] = {
     "dualnav-bimanual": _DATA / "dualnav_bimanual" / "dualnav_bimanual.toml",
     "alex_psyonic_hands": _DATA / "alex_psyonic_hands.toml",
+    "baxter": _DATA / "baxter.toml",
 }
 """Bundled robot names and their description files."""
 

@@ -57,7 +57,7 @@ def check_urdf_joints(urdf: Path, source: str) -> None:
         raise RobotDescriptionError(
             f"{source}: malformed URDF {urdf}: root element <{root.tag}>, expected <robot>"
         )
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):  # <robot>'s own joints, not <transmission>'s
         name, kind = joint.get("name", "?"), joint.get("type", "?")
         where = f"{source}: URDF {urdf.name}: joint {name!r}"
         if kind == "fixed":
