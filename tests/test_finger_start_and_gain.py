@@ -98,3 +98,24 @@ def test_a_start_already_inside_its_set_is_left_alone():
         warnings.simplefilter("error", DualnavWarning)
         ctrl = controller(text)
     np.testing.assert_array_equal(ctrl.q0, ctrl.robot.q_neutral)
+
+
+def test_a_goal_outside_d_max_with_k_1_stops_inside_without_chattering():
+    """The README's example: left.thumb's goal (rho = 0.078) is beyond d_max = 0.076 and
+    K = 1. Sampled at 2 ms, law (12) overshot the stopping point by the barrier and the
+    thumb flipped between two points every tick at its joints' velocity limit."""
+    text = SPEC_EXAMPLE + (
+        "left.thumb = { goal = [0.06, -0.05], sector = { center_deg = -40.0, "
+        "half_angle_deg = 15.0, d_min = 0.056, d_max = 0.076 } }\n"
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DualnavWarning)
+        ctrl = controller(text)
+    ticks = closed_loop(ctrl, 500)
+    thumb = [f.label for f in ctrl.fingers].index("left.thumb")
+    positions = np.array([t.finger_positions[thumb] for t in ticks])
+    steps = np.linalg.norm(np.diff(positions, axis=0), axis=1)
+    assert steps.sum() < 0.02  # [m]: it moves to its stopping point, ~8 mm (was 0.18 m)
+    assert steps[-100:].max() < 1e-6  # and rests there
+    margins = np.array([t.finger_margins[thumb] for t in ticks])
+    assert margins.min() >= 0.0 and margins[-1, 0] < 2e-3  # stops just inside d_max

@@ -59,6 +59,9 @@ __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control
 #: A fingertip's velocity target moves it at most this fraction of its distance to the goal
 #: per control period (the discrete-time stability cap of law (12); see command_fingers).
 GOAL_STEP_FRACTION = 0.5
+#: Fingertip steps [m per period] above which a target is checked for overshoot.
+STABLE_CHECK_STEP = 1e-9
+MAX_TARGET_HALVINGS = 20
 
 
 @dataclass
@@ -412,12 +415,47 @@ class Controller:
                 commanded.append(u)
                 norm = math.sqrt(sum(c * c for c in u))
                 cap = min(max_speed, step_limit * math.dist(rows[j], goal_rows[j]))
-                sent.append([c * (cap / norm) for c in u] if norm > cap else u)
+                sent.append(
+                    self._stable_target(law, j, rows, [c * (cap / norm) for c in u])
+                    if norm > cap
+                    else self._stable_target(law, j, rows, u)
+                )
             finger_controls[hand, :ldim] = commanded
             targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
         if self.finger_task is not None:
             self.finger_task.set_target_velocities(targets)
         return positions, finger_controls, finger_phi
+
+    def _stable_target(
+        self, law: Any, j: int, rows: list[list[float]], target: list[float]
+    ) -> list[float]:
+        """``target`` halved until law (12) where it leads in one period does not point back.
+
+        Near an interior stopping point by a barrier (a goal outside the set) the law is
+        stiff: sampled at dt, a step can overshoot the critical point, and the next one
+        come back (the fingertip flipping between two points every tick at the joints'
+        velocity limits). The planar simulator's test, applied to the tick: the target is
+        kept if the law at ``rows[j] + target dt`` (the other fingers where they are) does
+        not reverse it, else halved, at most :data:`MAX_TARGET_HALVINGS` times (then 0).
+        Steps below :data:`STABLE_CHECK_STEP` are not checked.
+        """
+        dt = self.dt
+        if sum(c * c for c in target) * dt * dt <= STABLE_CHECK_STEP**2:
+            return target
+        moved = list(rows)
+        for _ in range(MAX_TARGET_HALVINGS):
+            moved[j] = [p + c * dt for p, c in zip(rows[j], target, strict=True)]
+            try:
+                gradient = law.phi_and_gradient(j, moved)[1]
+            except ConstraintViolation:  # the step would leave the set
+                gradient = None
+            # law (12) there is -K grad: it keeps the direction iff grad . target <= 0
+            if gradient is not None:
+                slope = sum(g * c for g, c in zip(gradient, target, strict=True))
+                if slope <= 0.0:
+                    return target
+            target = [0.5 * c for c in target]
+        return [0.0] * len(target)
 
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.
