@@ -3,6 +3,7 @@
 from dualnav.errors import (
     ConstraintViolation,
     DualnavError,
+    DualnavWarning,
     FrameNotFound,
     InfeasibleStart,
     InvalidParameter,
@@ -17,6 +18,7 @@ __version__ = "0.1.0"
 # `import dualnav` stays light (no Pinocchio, no matplotlib, no meshcat until needed).
 _LAZY = {
     "Controller": "dualnav.control.controller",
+    "Tick": "dualnav.control.controller",
     "load_robot": "dualnav.robot_models",
     "load_robot_scenario": "dualnav.control.robot_scenario",
     "load_planar_scenario": "dualnav.control.planar_scenario",
@@ -37,12 +39,14 @@ __all__ = [
     "ConstraintViolation",
     "Controller",
     "DualnavError",
+    "DualnavWarning",
     "FrameNotFound",
     "InfeasibleStart",
     "InvalidParameter",
     "NoSolutionFound",
     "RobotDescriptionError",
     "ScenarioError",
+    "Tick",
     "__version__",
     "load_planar_scenario",
     "load_robot",

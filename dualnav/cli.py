@@ -168,7 +168,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments ``simulate`` and ``run`` share."""
     parser.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name")
-    parser.add_argument("--out", help="output directory (default: out/NAME)")
+    parser.add_argument(
+        "--out", help="output directory (default: out/STEM for FILE.toml, out/NAME for a built-in)"
+    )
     parser.add_argument("--list", action="store_true", help="list the built-in scenarios")
     parser.add_argument("--print", action="store_true", help="print the scenario's TOML")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")

@@ -21,7 +21,7 @@ dt = 0.002
 [fingers]
 params = { k = 2.0, K = 0.01 }
 left.index = { goal = [0.09, 0.0] }      # beyond d_max = 0.076 m
-left.middle = { goal = [0.03, 0.06] }    # beyond the sector's angle and d_min
+left.middle = { goal = [0.03, 0.06] }    # beyond the sector's angle (rho 0.067 > d_min)
 """
 
 

@@ -290,18 +290,23 @@ def test_an_output_path_that_cannot_be_a_folder_is_one_line_exit_2(
     )
 
 
-def test_the_default_output_folder_is_one_safe_folder_named_after_the_scenario(
+def test_the_default_output_folder_is_the_file_stem_or_one_safe_folder_of_the_name(
     tmp_path, capsys, monkeypatch
 ):
+    """out/STEM for FILE.toml (a copy of a built-in keeps its name inside and must not
+    overwrite the built-in's outputs); otherwise out/NAME, as one folder."""
     monkeypatch.chdir(tmp_path)
     text = FINGERS.replace("duration = 50.0", "duration = 0.1")
     first = text.splitlines()[0]
     assert first.startswith("name = ")
-    path = tmp_path / "named.toml"
-    path.write_text(text.replace(first, 'name = "my run: v2/final"', 1))
-    code, _, err = run_cli(["simulate", str(path), "--no-plot", "--quiet"], capsys)
-    assert code == 0, err
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["my run: v2_final"]
+    text = text.replace(first, 'name = "my run: v2/final"', 1)
+    (tmp_path / "copy.toml").write_text(text)
+    (tmp_path / "copy.txt").write_text(text)
+    for name in ("copy.toml", "copy.txt"):
+        code, _, err = run_cli(["simulate", str(tmp_path / name), "--no-plot", "--quiet"], capsys)
+        assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["copy", "my run: v2_final"]
+    assert (tmp_path / "out" / "copy" / "metrics.json").is_file()
     assert (tmp_path / "out" / "my run: v2_final" / "metrics.json").is_file()
 
 

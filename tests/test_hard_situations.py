@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dualnav import Controller, load_robot, load_robot_scenario
+from dualnav import Controller, DualnavWarning, load_robot, load_robot_scenario
 from dualnav.navigation import (
     DynamicNavigation,
     DynamicParams,
@@ -141,7 +141,8 @@ def test_a_straight_singular_arm_is_driven_without_nan_or_runaway_velocities():
 
 def test_contradictory_constraints_are_relaxed_and_the_run_continues():
     text = GRASP + "\n[qp]\nhand_separation = 2.0\n"  # the hands are 0.5 m apart
-    controller = Controller(robot(), scenario(text))
+    with pytest.warns(DualnavWarning, match="not below the hands' start separation"):
+        controller = Controller(robot(), scenario(text))
     ticks = closed_loop(controller, 100)
     assert {t.status for t in ticks} <= {"relaxed", "zero"}
     assert all(t.reason for t in ticks)

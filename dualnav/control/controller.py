@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,7 +40,7 @@ from dualnav.control.agents import (
 from dualnav.control.finger_preshape import preshape_fingers
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
 from dualnav.control.velocity_hold import hold_velocity
-from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
+from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
     Configuration,
     FingerConstraint,
@@ -84,6 +85,11 @@ class Tick:
         finger_margins: ``d_max - rho``, ``rho - d_min`` [m], angle margin [rad], ``(F, 3)``.
         hand_separation: distance between the first two hand frames [m].
         elapsed_s: wall time of the tick [s].
+        hand_goals: each hand's goal ``(x, y, theta)`` at this tick (a follower's moves
+            with its leader), shape ``(H, 3)``.
+
+    ``hand_controls`` and ``finger_controls`` are the laws' outputs; the targets sent to
+    the QP are these after the speed saturations and the fingertip step limits.
     """
 
     q: np.ndarray
@@ -124,6 +130,8 @@ class Controller:
         self.dt = scenario.dt
         model = robot.model
         self.q0 = self._start_configuration() if q0 is None else self._check_q(q0)
+        if q0 is not None:
+            self._warn_outside_limits(self.q0)
         self.configuration = Configuration(model, q=self.q0)
         description = robot.description
         self.hands = list(description.hands)
@@ -169,6 +177,30 @@ class Controller:
                 f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
             )
         return q.copy()
+
+    def _warn_outside_limits(self, q: np.ndarray) -> None:
+        """Warn about a start beyond a joint limit.
+
+        It is legal (a real robot starts where it is, and the bounds drive the joint back
+        inside at its velocity limit), but rarely what a user meant.
+        """
+        model = self.robot.model
+        lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            for k in range(joint.idx_q, joint.idx_q + joint.nq):
+                below, above = lower[k] - q[k], q[k] - upper[k]
+                if max(below, above) > 1e-9:
+                    side, limit, by = (
+                        ("lower", lower[k], below) if below > 0 else ("upper", upper[k], above)
+                    )
+                    warnings.warn(
+                        f"q0: joint {model.names[j]} = {q[k]:.6g} is beyond its {side} limit "
+                        f"{limit:.6g} by {by:.3g} [rad or m]; the joint-limit bounds drive it "
+                        "back inside at its velocity limit",
+                        DualnavWarning,
+                        stacklevel=3,
+                    )
 
     def _start_configuration(self) -> np.ndarray:
         """The scenario's start, with fingers outside their sets pre-shaped into them."""
@@ -289,6 +321,16 @@ class Controller:
                 )
             )
         if sc.qp["hand_separation"] > 0 and len(self.hands) >= 2:
+            a, b = (self.configuration.get_frame_position(h.frame) for h in self.hands[:2])
+            start = float(np.linalg.norm(a - b))
+            if start <= sc.qp["hand_separation"]:
+                warnings.warn(
+                    f"qp.hand_separation = {sc.qp['hand_separation']:g} m is not below the "
+                    f"hands' start separation {start:.4g} m: the row cannot hold at the start, "
+                    "and the ticks are relaxed (slack on it) until the hands are that far apart",
+                    DualnavWarning,
+                    stacklevel=3,
+                )
             self.limits.append(
                 HandSeparation(
                     self.hands[0].frame,
@@ -461,7 +503,8 @@ class Controller:
         """One control tick at the measured configuration ``q``; never raises on bad luck.
 
         Raises:
-            InvalidParameter: ``q`` has the wrong shape or is not finite.
+            InvalidParameter: ``q`` has the wrong shape or is not finite, or puts a hand's
+                heading axis normal to the work plane (its heading is undefined, §D.1).
         """
         start = time.perf_counter()
         q = self._check_q(q)

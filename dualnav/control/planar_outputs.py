@@ -18,6 +18,17 @@ from dualnav.errors import DualnavError, InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
 
+def run_label(source: str, name: str) -> str:
+    """The default output folder's name: a scenario file's stem, else (built-in) its name.
+
+    A copy of a built-in keeps the built-in's ``name`` inside; its outputs must not
+    overwrite the built-in's.
+    """
+    if source.startswith("built-in") or not source.endswith(".toml"):
+        return name
+    return Path(source).stem
+
+
 def default_output_dir(name: str) -> Path:
     """``out/NAME``, the scenario's free-text name made a single folder name.
 

@@ -8,6 +8,7 @@ from typing import Any
 from dualnav.control.planar_outputs import (
     output_dir,
     planar_metrics,
+    run_label,
     write_metrics,
     write_trajectory,
 )
@@ -35,7 +36,7 @@ def run_planar(
         The metrics and the output directory.
     """
     scenario = load_planar_scenario(source, text)
-    with output_dir(out_dir, scenario.name) as out:
+    with output_dir(out_dir, run_label(str(source), scenario.name)) as out:
         result = simulate_planar(scenario, progress=progress)
     metrics = planar_metrics(scenario, result)
     if not timing:  # the only field that differs between two runs of the same file

@@ -201,7 +201,12 @@ class PlanarScenario:
 
 
 def load_planar_scenario(source: str | Path, text: str | None = None) -> PlanarScenario:
-    """Read and validate a planar scenario from a file path, or from ``text`` if given."""
+    """Read and validate a planar scenario: a file, a built-in name, or ``text`` if given."""
+    if text is None and not Path(source).is_file():
+        from dualnav.control.builtin import builtin_names, builtin_text
+
+        if str(source) in builtin_names("planar"):
+            text = builtin_text("planar", str(source))
     data = parse_toml(text, str(source)) if text is not None else read_toml(source)
     if text is None:
         text = Path(source).read_text(encoding="utf-8")

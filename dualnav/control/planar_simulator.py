@@ -67,7 +67,8 @@ class PlanarResult:
         phi: navigation function values, shape ``(T, N)``.
         controls: control inputs at the samples, shape ``(T, N, 2)``: (u, omega) or (ux, uy).
         goals: the agents' goals at the samples, shape ``(T, N, 2 | 3)``.
-        status: ``"completed"``, ``"collision"`` or ``"interrupted"``.
+        status: ``"completed"``, ``"collision"``, ``"interrupted"`` (Ctrl-C) or
+            ``"diverged"`` (more than :data:`MAX_STEPS_PER_SAMPLE` steps between samples).
         message: why a run stopped early.
         steps: number of integrator steps.
         wall_time_s: wall time of the run [s].

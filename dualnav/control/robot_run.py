@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from dualnav.control.controller import Controller, Tick
-from dualnav.control.planar_outputs import output_dir, write_metrics
+from dualnav.control.planar_outputs import output_dir, run_label, write_metrics
 from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario
+from dualnav.errors import InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
 ProgressCallback = Callable[[float, float], None]
@@ -70,6 +71,12 @@ def simulate_robot(
     ``on_tick(controller, tick)`` is called after every tick (e.g. a live viewer's
     :meth:`~dualnav.viz.meshcat_viewer.LiveViewer.follow`, which throttles itself).
     """
+    if not isinstance(scenario, RobotScenario):
+        raise InvalidParameter(
+            f"simulate_robot(scenario, robot=None): scenario is a {type(scenario).__name__}, "
+            "expected a RobotScenario (from load_robot_scenario); note the order: "
+            "Controller(robot, scenario) but simulate_robot(scenario, robot)"
+        )
     robot = robot if robot is not None else load_robot_for(scenario)
     controller = Controller(robot, scenario)
     duration = duration if duration is not None else scenario.duration
@@ -272,7 +279,7 @@ def run_robot_scenario(
         scenario = replace(scenario, base_dir=Path(source).parent)
     robot = load_robot_for(scenario)
     live = None
-    with output_dir(out_dir, scenario.name) as out:
+    with output_dir(out_dir, run_label(str(source), scenario.name)) as out:
         if viewer:
             from dualnav.viz.meshcat_viewer import LiveViewer
 

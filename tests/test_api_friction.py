@@ -1,0 +1,61 @@
+"""What a new user trips on in the Python API (found by trying the README as one)."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+import dualnav
+from dualnav import (
+    Controller,
+    DualnavWarning,
+    InvalidParameter,
+    load_planar_scenario,
+    load_robot,
+    load_robot_scenario,
+    simulate_robot,
+)
+from dualnav.control.builtin import builtin_text
+
+
+def test_the_names_the_readme_uses_are_importable_from_dualnav():
+    for name in ("DualnavWarning", "Tick", "Controller", "simulate_robot"):
+        assert name in dualnav.__all__ and getattr(dualnav, name) is not None
+    assert dualnav.Tick.__name__ == "Tick"
+
+
+def test_load_planar_scenario_takes_a_builtin_name_like_load_robot_scenario():
+    assert load_planar_scenario("s0-fig1").name == "s0-fig1"
+    assert load_robot_scenario("grasp").name == "grasp"
+
+
+def test_simulate_robot_with_its_arguments_swapped_says_so():
+    robot = load_robot("dualnav-bimanual")
+    with pytest.raises(InvalidParameter, match=r"scenario is a Robot, expected a RobotScenario"):
+        simulate_robot(robot, load_robot_scenario("grasp"))  # type: ignore[arg-type]
+
+
+def test_a_start_beyond_a_joint_limit_is_accepted_with_a_warning_and_driven_back():
+    robot = load_robot("dualnav-bimanual")
+    scenario = load_robot_scenario("grasp")
+    model = robot.model
+    q0 = Controller(robot, scenario).q0.copy()
+    index = model.joints[model.getJointId("left_elbow")].idx_q
+    q0[index] = model.upperPositionLimit[index] + 0.05
+    with pytest.warns(DualnavWarning, match=r"q0: joint left_elbow = 0.05 is beyond its upper"):
+        controller = Controller(robot, scenario, q0=q0)
+    q = controller.q0
+    for _ in range(50):
+        q = controller.step(q).q_next
+    assert q[index] <= model.upperPositionLimit[index] + 1e-9  # back inside
+
+
+def test_a_hand_separation_above_the_start_separation_is_warned():
+    text = builtin_text("robot", "grasp") + "\n[qp]\nhand_separation = 2.0\n"
+    with pytest.warns(DualnavWarning, match=r"qp.hand_separation = 2 m is not below the hands'"):
+        Controller(load_robot("dualnav-bimanual"), load_robot_scenario("sep", text))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DualnavWarning)
+        ok = builtin_text("robot", "grasp") + "\n[qp]\nhand_separation = 0.1\n"
+        Controller(load_robot("dualnav-bimanual"), load_robot_scenario("sep", ok))
