@@ -108,11 +108,36 @@ def _scenario_text(kind: str, command: str, args: argparse.Namespace) -> tuple[s
     return source, text
 
 
+def _check_command(kind: str, source: str, text: str) -> None:
+    """A planar file given to ``run`` (or a robot file to ``simulate``) names the right one.
+
+    Without this the loader only sees an unknown or a missing key. A file that is not
+    valid TOML is left to the loader's own message.
+    """
+    import tomllib
+
+    try:
+        keys = set(tomllib.loads(text))
+    except tomllib.TOMLDecodeError:
+        return
+    if kind == "robot" and {"law", "agents"} & keys and not {"robot", "arms", "fingers"} & keys:
+        raise DualnavError(
+            f"{source}: this is a planar scenario (top-level `law`, `[[agents]]`): run it with "
+            "`dualnav simulate`; `dualnav run` takes robot scenarios (SCENARIOS.md §2)"
+        )
+    if kind == "planar" and {"robot", "arms", "fingers"} & keys and "law" not in keys:
+        raise DualnavError(
+            f"{source}: this is a robot scenario (`robot`, `[arms]`, `[fingers]`): run it with "
+            "`dualnav run`; `dualnav simulate` takes planar scenarios (SCENARIOS.md §1)"
+        )
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     found = _scenario_text("planar", "simulate", args)
     if found is None:
         return 0
     source, text = found
+    _check_command("planar", source, text)
     from dualnav.control.planar_run import run_planar
 
     scenario_out = Path(args.out) if args.out else None
@@ -138,6 +163,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if found is None:
         return 0
     source, text = found
+    _check_command("robot", source, text)
     from dualnav.control.robot_run import run_robot_scenario
 
     progress = _Progress(args.scenario, args.quiet)

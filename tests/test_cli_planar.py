@@ -318,3 +318,15 @@ def test_a_bad_scenario_leaves_no_empty_output_folder(tmp_path, capsys, monkeypa
     code, _, err = run_cli(["run", str(path), "--quiet"], capsys)
     assert code == 2 and "has no such finger" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_file_given_to_the_wrong_command_names_the_right_one(tmp_path, capsys):
+    planar, robot = tmp_path / "planar.toml", tmp_path / "robot.toml"
+    planar.write_text(FIG1)
+    robot.write_text(builtin_text("robot", "grasp"))
+    code, _, err = run_cli(["run", str(planar)], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert "this is a planar scenario" in err and "run it with `dualnav simulate`" in err
+    code, _, err = run_cli(["simulate", str(robot)], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert "this is a robot scenario" in err and "run it with `dualnav run`" in err
