@@ -59,3 +59,24 @@ def test_a_hand_separation_above_the_start_separation_is_warned():
         warnings.simplefilter("error", DualnavWarning)
         ok = builtin_text("robot", "grasp") + "\n[qp]\nhand_separation = 0.1\n"
         Controller(load_robot("dualnav-bimanual"), load_robot_scenario("sep", ok))
+
+
+def test_a_robot_path_is_relative_to_the_scenario_file_and_a_typo_fails_at_load(
+    tmp_path, monkeypatch
+):
+    from dualnav.errors import ScenarioError
+    from dualnav.robot_models.loader import BUNDLED
+
+    folder = tmp_path / "experiment"
+    folder.mkdir()
+    source = BUNDLED["dualnav-bimanual"]
+    for item in source.parent.iterdir():
+        (folder / item.name).write_bytes(item.read_bytes())
+    text = builtin_text("robot", "grasp").replace('"dualnav-bimanual"', f'"{source.name}"')
+    (folder / "scenario.toml").write_text(text)
+    monkeypatch.chdir(tmp_path)  # not the scenario's folder
+    scenario = load_robot_scenario("experiment/scenario.toml")
+    assert scenario.robot == str((folder / source.name).resolve())
+    assert load_robot(scenario.robot).model.nq == 26
+    with pytest.raises(ScenarioError, match=r"robot = 'dualnav-bimanul': not a bundled robot"):
+        load_robot_scenario("typo", text.replace(f'"{source.name}"', '"dualnav-bimanul"'))

@@ -124,9 +124,30 @@ class RobotScenario:
     base_dir: Path = Path(".")
 
 
+def _robot_reference(robot: str, base: Path) -> str:
+    """A bundled robot's name as it is, a description path made absolute (see below)."""
+    from dualnav.robot_models import list_robots
+
+    if robot in list_robots():
+        return robot
+    path = Path(robot).expanduser()
+    path = path if path.is_absolute() else base / path
+    if not path.is_file():
+        raise ScenarioError(
+            f"robot = {robot!r}: not a bundled robot ({', '.join(list_robots())}) and no "
+            f"description file at {path.resolve()}"
+        )
+    return str(path.resolve())
+
+
 def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotScenario:
-    """Read and validate a robot scenario: a file, a built-in name, or ``text`` if given."""
-    base = Path(".")
+    """Read and validate a robot scenario: a file, a built-in name, or ``text`` if given.
+
+    A ``robot`` that is a path is taken relative to the scenario file (``source``, when it
+    is one; else the working folder) and stored absolute; one that is neither a bundled
+    name nor an existing file is a ScenarioError here, not later when the robot loads.
+    """
+    base = Path(source).parent if Path(source).is_file() else Path(".")
     if text is None and not Path(source).is_file():
         from dualnav.control.builtin import builtin_names, builtin_text
 
@@ -143,7 +164,7 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
         base = path.parent
     root = Table(parse_toml(text, str(source)), "")
     name = root.string("name", "robot-scenario")
-    robot = root.string("robot", "dualnav-bimanual")
+    robot = _robot_reference(root.string("robot", "dualnav-bimanual"), base)
     duration = root.number("duration", exclusive_minimum=0.0, unit="s")
     dt = root.number("dt", exclusive_minimum=0.0, unit="s")
     if dt > duration:
