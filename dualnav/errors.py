@@ -6,8 +6,6 @@ a user can fix the input without reading the source.
 
 from __future__ import annotations
 
-from typing import Any
-
 
 class DualnavError(Exception):
     """Root of every error raised by dualnav on purpose."""
@@ -55,24 +53,6 @@ class ConstraintViolation(DualnavError):
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)
-
-
-class InfeasibleStart(ConstraintViolation):
-    """The initial state of a scenario already violates a constraint or collides."""
-
-
-class NoSolutionFound(DualnavError):
-    """The QP solver found no solution.
-
-    Attributes:
-        problem: the ``qpsolvers.Problem`` that failed, for inspection.
-        solver: the backend name.
-    """
-
-    def __init__(self, message: str, problem: Any = None, solver: str = "") -> None:
-        super().__init__(message)
-        self.problem = problem
-        self.solver = solver
 
 
 def format_names(names: list[str] | tuple[str, ...], limit: int = 40) -> str:
