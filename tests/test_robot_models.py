@@ -418,6 +418,19 @@ def test_finger_and_arm_joints_must_belong_to_their_chain(tmp_path):
 
 
 @pytest.mark.parametrize(
+    "arm",
+    ['"left_elbow", "left_shoulder"', '"left_shoulder", "left_elbow", "left_shoulder"'],
+)
+def test_arm_joints_are_listed_once_each_from_base_to_hand(tmp_path, arm):
+    toml = USER_TOML.replace('"left_shoulder", "left_elbow"', arm)
+    listed = [name.strip().strip('"') for name in arm.split(",")]
+    assert load_error(tmp_path, RobotDescriptionError, toml) == (
+        f"hands[0].arm_joints = {listed}: expected each joint once, base to hand: "
+        "['left_shoulder', 'left_elbow']"
+    )
+
+
+@pytest.mark.parametrize(
     ("velocity", "elbow_type", "expected"),
     [
         ("0", "revolute", "joint 'left_shoulder': velocity limit = '0': expected a number > 0"),

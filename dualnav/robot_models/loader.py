@@ -141,6 +141,7 @@ def _check_hand(model: pin.Model, source: str, where: str, hand: HandDescription
         _add_frame(model, source, keys, hand.frame, hand.frame_parent, hand.frame_offset)
     hand_joint = _frame(model, source, f"{where}.frame", hand.frame).parentJoint
     hand_support = set(model.supports[hand_joint])
+    ids = []
     for k, name in enumerate(hand.arm_joints):
         joint = _joint(model, source, f"{where}.arm_joints[{k}]", name)
         if joint not in hand_support:
@@ -148,6 +149,8 @@ def _check_hand(model: pin.Model, source: str, where: str, hand: HandDescription
                 f"{source}: {where}.arm_joints[{k}] = {name!r}: this joint does not move the "
                 f"hand frame {hand.frame!r}: expected a joint between the base and the hand"
             )
+        ids.append(joint)
+    _check_chain_order(model, source, f"{where}.arm_joints", ids, "base to hand")
     for i, finger in enumerate(hand.fingers):
         _check_finger(model, source, f"{where}.fingers[{i}]", hand, finger, hand_support)
 
@@ -171,6 +174,7 @@ def _check_finger(
             f"{source}: {where}.tip_frame = {finger.tip_frame!r} is not below the hand frame "
             f"{hand.frame!r} in the kinematic tree: expected a fingertip of that hand"
         )
+    ids = []
     for k, name in enumerate(finger.joints):
         joint = _joint(model, source, f"{where}.joints[{k}]", name)
         if joint not in tip_support or joint in hand_support:
@@ -179,6 +183,21 @@ def _check_finger(
                 f"{hand.frame!r} and the fingertip {finger.tip_frame!r}: expected a joint "
                 "of that finger"
             )
+        ids.append(joint)
+    _check_chain_order(model, source, f"{where}.joints", ids, "base to tip")
+
+
+def _check_chain_order(model: pin.Model, source: str, key: str, ids: list[int], order: str) -> None:
+    """Refuse a chain's joints listed twice or child before parent.
+
+    Pinocchio numbers the joints of a chain increasingly from the root.
+    """
+    if ids != sorted(set(ids)):
+        listed = [str(model.names[j]) for j in ids]
+        expected = [str(model.names[j]) for j in sorted(set(ids))]
+        raise RobotDescriptionError(
+            f"{source}: {key} = {listed}: expected each joint once, {order}: {expected}"
+        )
 
 
 def _neutral(model: pin.Model, description: RobotDescription, source: str) -> np.ndarray:
