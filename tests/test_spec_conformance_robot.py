@@ -62,3 +62,22 @@ def test_a_folder_named_like_a_builtin_does_not_shadow_it(tmp_path, capsys, monk
     assert capsys.readouterr().out == builtin_text("robot", "grasp")
     scenario = load_robot_scenario("grasp")
     assert scenario.name == "grasp"
+
+
+def test_a_held_agent_is_reported_and_writes_no_nan(tmp_path):
+    """Stiff finger gains break the spacing (§B.6, which no QP row keeps): the law cannot be
+    evaluated and holds the fingertips. The outputs say so and contain no NaN."""
+    text = SHORT.replace(
+        'params = { k = 2.0, K = 0.01, angle = "abs" }',
+        'params = { k = 50.0, K = 10.0, angle = "abs", spacing = 0.045 }',
+    )
+    assert "spacing = 0.045" in text
+    path = tmp_path / "stiff.toml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["constraint_violation"] is True
+    assert metrics["message"].startswith("a law could not be evaluated at ")
+    assert "spacing to finger" in metrics["message"]
+    cells = [c for row in csv.reader(open(tmp_path / "o" / "trajectory.csv")) for c in row[1:]]
+    assert not any(c in ("nan", "inf", "-inf") for c in cells[1:])

@@ -78,10 +78,11 @@ class Tick:
         hand_states: hands' ``(x, y, theta)`` in the work plane, shape ``(H, 3)``.
         hand_speeds: dynamic law's speed state ``v`` [m/s] (zeros for §A), shape ``(H,)``.
         hand_controls: ``(u, omega)`` of each hand's law, shape ``(H, 2)``.
-        hand_phi: each hand's navigation function, shape ``(H,)``.
+        hand_phi: each hand's navigation function, shape ``(H,)``; 1 (its value on the
+            boundary of the free space) for a hand whose law could not be evaluated.
         finger_positions: fingertips relative to their hands, shape ``(F, 2 | 3)``.
         finger_controls: law (12) velocities, shape ``(F, 2 | 3)``.
-        finger_phi: shape ``(F,)``.
+        finger_phi: shape ``(F,)``; 1 for a fingertip whose law could not be evaluated.
         finger_margins: ``d_max - rho``, ``rho - d_min`` [m], angle margin [rad], ``(F, 3)``.
         hand_separation: distance between the first two hand frames [m].
         elapsed_s: wall time of the tick [s].
@@ -377,7 +378,7 @@ class Controller:
         states = self.measure_hands(config)
         n_h = len(self.hands)
         controls = np.zeros((n_h, 2))
-        phi = np.full(n_h, np.nan)
+        phi = np.ones(n_h)  # 1 where the law cannot be evaluated: outside the free space
         goals = np.zeros((n_h, 3))
         commands = np.zeros((n_h, 2))  # (speed along the heading, turn rate) sent to the QP
         agent_states = self._agent_states(states)
@@ -430,7 +431,7 @@ class Controller:
         positions = self.measure_fingers(config)
         n_f = len(self.fingers)
         finger_controls = np.zeros((n_f, self._finger_dim))
-        finger_phi = np.full(n_f, np.nan)
+        finger_phi = np.ones(n_f)  # 1 where the law cannot be evaluated (held fingers)
         max_speed = self.scenario.finger_max_speed
         targets = self._finger_targets
         # Law (12) is continuous-time; sampled at dt it overshoots the goal once K times its

@@ -155,6 +155,12 @@ def _none_if_inf(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def _held_parts(reason: str) -> list[str]:
+    """The parts of a tick's reason that held an agent (``"...; holding it"``)."""
+    parts = reason.split("; ")
+    return [parts[i - 1] for i, part in enumerate(parts) if part == "holding it" and i > 0]
+
+
 def robot_metrics(run: RobotRun) -> dict[str, Any]:
     """``metrics.json`` of a robot run (SCENARIOS.md §2)."""
     ctrl = run.controller
@@ -231,6 +237,23 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     elapsed = np.array([t.elapsed_s for t in ticks]) * 1e6
     failures = sum(t.status != "optimal" for t in ticks)
     violation = any(v is not None and v < 0 for v in finger_min.values()) or joint_margin < -1e-9
+    # A law that cannot be evaluated (a factor of its navigation function <= 0) held its
+    # agent: a hand in an obstacle or another hand is a collision, a fingertip outside its
+    # allowed set (e.g. the spacing of §B.6, which no QP row keeps) a violation.
+    held = [(k, t.reason) for k, t in enumerate(ticks) if "holding it" in t.reason]
+    message = run.message
+    if held:
+        hands_held = any("hand " in r.split("holding it")[0] for _, r in held)
+        collision = collision or hands_held
+        violation = violation or any(
+            not part.lstrip().startswith("hand ") for _, r in held for part in _held_parts(r)
+        )
+        k, reason = held[0]
+        note = (
+            f"a law could not be evaluated at {len(held)} ticks (its agent held), first at "
+            f"t = {run.times[k]:.6g} s: {reason}"
+        )
+        message = f"{message}; {note}" if message else note
     return {
         "scenario": ctrl.scenario.name,
         "robot": ctrl.robot.name,
@@ -241,7 +264,7 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
         "wall_time_s": round(run.wall_time_s, 3),
         "status": run.status,
         "complete": run.status == "completed",
-        "message": run.message,
+        "message": message,
         "collision": bool(collision),
         "constraint_violation": bool(violation),
         "ticks": len(ticks),
