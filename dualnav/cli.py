@@ -8,7 +8,9 @@ input with one line on standard error naming the key, the value and what was exp
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -242,6 +244,7 @@ def _show_warning(
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dualnav`` command; returns the exit status."""
     args = build_parser().parse_args(argv)
+    previous = _stop_on_sigterm()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("once", DualnavWarning)  # each message once per run
@@ -257,6 +260,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("dualnav: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _stop_on_sigterm() -> Any:
+    """Make SIGTERM stop a run as Ctrl-C does; return the previous handler.
+
+    ``timeout``, a batch scheduler or ``kill`` then get the outputs gathered so far,
+    marked ``interrupted``. ``None`` outside the main thread, where handlers cannot be set.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
 
 
 if __name__ == "__main__":  # pragma: no cover

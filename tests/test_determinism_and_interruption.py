@@ -40,7 +40,7 @@ def _long_copy(command, name, tmp_path):
     return path
 
 
-def _interrupt(command, name, tmp_path):
+def _interrupt(command, name, tmp_path, sig=signal.SIGINT):
     """Start a long run, wait for its first progress line (2 s into the loop), send SIGINT.
 
     Waiting for the progress line, not a fixed time, makes the test independent of the
@@ -76,7 +76,7 @@ def _interrupt(command, name, tmp_path):
     reader = threading.Thread(target=read_stderr, daemon=True)
     reader.start()
     assert progress.wait(timeout=120), "no progress line within 120 s: " + "".join(lines)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     stdout = proc.communicate(timeout=120)[0]
     reader.join(timeout=10)
     return proc.returncode, out, stdout, "".join(lines)
@@ -93,3 +93,14 @@ def test_ctrl_c_writes_partial_outputs_marked_incomplete(tmp_path, command, name
     assert 2 < len(rows) - 1  # something was gathered
     assert metrics["simulated_time"] < metrics["duration"]
     assert os.path.getsize(out / "trajectory.csv") > 0
+
+
+def test_sigterm_writes_partial_outputs_like_ctrl_c(tmp_path):
+    """``timeout`` or a batch scheduler sends SIGTERM: the run ends as with Ctrl-C."""
+    code, out, _, stderr = _interrupt("simulate", "s1-pass", tmp_path, signal.SIGTERM)
+    assert code == 130, stderr
+    assert "Traceback" not in stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "interrupted" and metrics["complete"] is False
+    assert metrics["message"] == "interrupted (Ctrl-C or SIGTERM)"
+    assert len((out / "trajectory.csv").read_text().splitlines()) > 2

@@ -229,7 +229,7 @@ class _Run:
             self.loop()
         except KeyboardInterrupt:
             self.status = "interrupted"
-            self.message = "interrupted by the user (Ctrl-C)"
+            self.message = "interrupted (Ctrl-C or SIGTERM)"
         wall = time.perf_counter() - start
         r = self.recorder.rows
         return PlanarResult(

@@ -98,7 +98,7 @@ def simulate_robot(
                 last = now
                 progress(n * scenario.dt, duration)
     except KeyboardInterrupt:
-        status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+        status, message = "interrupted", "interrupted (Ctrl-C or SIGTERM)"
     times = scenario.dt * np.arange(len(ticks))
     return RobotRun(
         scenario, controller, times, ticks, status, message, time.perf_counter() - start
