@@ -290,3 +290,17 @@ def test_finger_paths_follow_a_converged_integration_of_law_12(runs):
         logged = np.array([float(rows[r]["f1.x"]), float(rows[r]["f1.y"])])
         worst = max(worst, float(np.linalg.norm(q - logged)))
     assert worst < 2e-6
+
+
+def test_a_coarse_output_interval_is_not_read_as_divergence(tmp_path, monkeypatch):
+    """The step budget grows with the simulated time a sample covers: a healthy loop with
+    dt = 2 s needs many steps per sample, a diverging one covers no time at all."""
+    import dualnav.control.planar_simulator as simulator
+
+    monkeypatch.setattr(simulator, "MAX_STEPS_PER_SAMPLE", 700)
+    text = builtin_text("planar", "s0-fig1")
+    text = text.replace("duration = 60.0", "duration = 4.0").replace("dt = 0.01", "dt = 2.0")
+    assert "dt = 2.0" in text
+    metrics, _ = run_planar("coarse", text, tmp_path, plot=False)
+    assert metrics["status"] == "completed", metrics["message"]
+    assert metrics["steps"] > 2 * 700  # so one of its 2 samples needed more than 700

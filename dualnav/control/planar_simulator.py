@@ -45,6 +45,9 @@ _MAX_HALVINGS = 60
 #: diverging (the papers' scenarios need at most a few hundred; a closed loop whose speed
 #: grows without bound, e.g. §A with k not above the number of factors, needs ever more).
 MAX_STEPS_PER_SAMPLE = 100_000
+#: Simulated time [s] per :data:`MAX_STEPS_PER_SAMPLE` steps allowed beyond the first
+#: budget within one output interval.
+DIVERGENCE_WINDOW = 0.01
 _DIVERGENCE_HINTS = {
     "nonholonomic": "check that k is above the number of factors of G_i",
     "fingers": "a goal on the boundary of the allowed set, e.g. at the hand with d_min = 0, "
@@ -264,7 +267,8 @@ class _Run:
         self.status = "diverged"
         self.message = (
             f"at t = {t:.6g} s more than {MAX_STEPS_PER_SAMPLE} integration steps were needed "
-            f"before the next output sample: agent {self.scenario.agents[i].name!r} at "
+            f"(per {DIVERGENCE_WINDOW:g} s of simulated time) before the next output sample: "
+            f"agent {self.scenario.agents[i].name!r} at "
             f"{np.round(states[i], 6).tolist()} has control {np.round(controls[i], 6).tolist()}; "
             "the closed loop diverges or is too stiff for its gains "
             f"({_DIVERGENCE_HINTS.get(law, 'check the gains against dt')})"
@@ -303,9 +307,13 @@ class _SteppedRun(_Run):
         self.recorder.add(0.0, states, phi, controls, self.goals(states))
         hint = math.inf  # step size that last passed accept(); grows back after success
         for target in self.times[1:]:
-            steps_before = self.steps
+            steps_before, t_before = self.steps, t
             while t < target:
-                if self.steps - steps_before > MAX_STEPS_PER_SAMPLE:
+                # the budget grows with the simulated time covered, so a coarse output
+                # interval (dt = 10 s) does not read as divergence; a loop whose speed
+                # grows without bound covers no time and still stops after the budget
+                budget = MAX_STEPS_PER_SAMPLE * (1.0 + (t - t_before) / DIVERGENCE_WINDOW)
+                if self.steps - steps_before > budget:
                     self._diverged(t, states, controls)
                     return
                 h = min(float(target - t), self.step_limit(states, controls), 2.0 * hint)
