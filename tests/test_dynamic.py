@@ -117,6 +117,8 @@ def random_states(rng, kind, n=4, radius=0.01):
 
 
 @pytest.mark.parametrize("k", [4.0, 90.0])
+# random goals close together: eq. (3) fails on purpose, to test the region where f is on
+@pytest.mark.filterwarnings("ignore:dynamic law. X = .* is not below G_i")
 def test_phi_gradient_matches_central_differences_in_all_regions(k):
     rng = np.random.default_rng(int(k))
     params = DynamicParams(k=k)
@@ -415,3 +417,19 @@ def test_r1_pass_avoids_collisions_and_approaches_the_goals():
     assert np.all(error[2:] < 0.1 * start_error[2:])
     assert np.all(error[:2] < 1e-3)
     assert np.all(path[2:] > 0.9)
+
+
+def test_x_not_below_g_at_the_destinations_is_warned():
+    """§C.2 eq. (3): X < G_i(q_d1, ..., q_dN), else f stays active at the goals."""
+    import warnings
+
+    from dualnav.errors import DualnavWarning
+
+    base = DynamicParams.from_mapping({"workspace_radius": 1.0})
+    g = DynamicNavigation(base, PASS_GOALS, RADII).g_at_goals()
+    too_large = DynamicParams.from_mapping({"workspace_radius": 1.0, "X": float(g.min()) * 2})
+    with pytest.warns(DualnavWarning, match=r"X = .* is not below G_i at the destinations"):
+        DynamicNavigation(too_large, PASS_GOALS, RADII)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DualnavWarning)
+        DynamicNavigation(base, PASS_GOALS, RADII)  # the paper's X = 1e-4 meets eq. (3)

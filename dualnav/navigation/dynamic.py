@@ -40,6 +40,7 @@ Decentralized: agent ``i`` reads its own state, its goal and the others' positio
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
@@ -47,7 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dualnav.errors import ConstraintViolation, InvalidParameter
+from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
 from dualnav.navigation.core import NavigationValue, sgn, wrap_angle
 from dualnav.navigation.rvf import RelationVerification
 
@@ -265,6 +266,29 @@ class DynamicNavigation:
         self._use_rvf = params.obstacle_function == "rvf"
         self._r0 = params.reading == "R0"
         self._log_x = math.log(params.X)
+        self._warn_cooperation_at_goals()
+
+    def _warn_cooperation_at_goals(self) -> None:
+        r"""Warn when eq. (3) fails: ``X`` not below :math:`G_i` at the destinations (§C.2).
+
+        Then :math:`f_i \ne 0` at the goals, and an agent sitting on its goal is pushed
+        off it. Goals that overlap are left to the scenario's own checks.
+        """
+        if self.n_agents < 2:
+            return
+        try:
+            values = self.g_at_goals()
+        except ConstraintViolation:
+            return
+        i = int(np.argmin(values))
+        if values[i] <= self.params.X:
+            warnings.warn(
+                f"dynamic law: X = {self.params.X:g} is not below G_i at the destinations "
+                f"(agent {self.names[i]!r}: G = {values[i]:.3g}); eq. (3) of §C.2 asks "
+                "X < G_i(q_d), else the cooperation term stays active at the goals",
+                DualnavWarning,
+                stacklevel=3,
+            )
 
     @property
     def n_agents(self) -> int:
