@@ -444,7 +444,9 @@ class _DynamicRun(_Run):
         self._goals = np.array([a.goal for a in self.scenario.agents], dtype=float)
         self._radii = np.array([a.radius for a in self.scenario.agents], dtype=float)
         self._r_w = self.law.params.workspace_radius
-        self.period = self.scenario.dt  # the control period [s], set by loop()
+        # control periods per output row, and the period [s]: dt split into equal parts
+        self.holds = max(1, math.ceil(self.scenario.dt / MAX_CONTROL_PERIOD - 1e-9))
+        self.period = self.scenario.dt / self.holds
 
     def sample(self, states: np.ndarray) -> list[Any]:
         out = []
@@ -458,11 +460,8 @@ class _DynamicRun(_Run):
     def loop(self) -> None:
         states = self.scenario.start_states()
         self.tracker.update(states[:, :2], None)
-        dt = self.scenario.dt
-        holds = max(1, math.ceil(dt / MAX_CONTROL_PERIOD - 1e-9))  # control periods per row
-        self.period = dt / holds
         for row, t in enumerate(self.times):
-            for k in range(holds):
+            for k in range(self.holds):
                 now = float(t) + k * self.period
                 try:
                     controls = self.sample(states)
