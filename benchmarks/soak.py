@@ -25,13 +25,15 @@ import os
 import time
 import tracemalloc
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from dualnav import Controller, load_robot, load_robot_scenario
-from dualnav.navigation import FingerNavigation, Formation, NonholonomicNavigation
+from dualnav.control.agents import build_hand_navigation
+from dualnav.control.robot_scenario import HandGoal
+from dualnav.navigation import FingerNavigation
 
 
 def rss_bytes() -> int:
@@ -49,28 +51,14 @@ def rss_bytes() -> int:
 def set_hand_goal(controller: Controller, leader_goal: np.ndarray) -> None:
     """Give the first hand a new static goal; hands that follow keep their formation."""
     scenario = controller.scenario
-    names = controller.hand_names
-    index = {n: i for i, n in enumerate(names)}
-    old = controller.hand_nav
-    goals: list[Any] = []
-    formations: list[Any] = []
-    for i, name in enumerate(names):
-        spec = scenario.hands.get(name)
-        if spec is not None and spec.follow is not None:
-            goals.append(None)
-            formations.append(
-                Formation(
-                    index[spec.follow.agent],
-                    np.array(spec.follow.matrix),
-                    np.array(spec.follow.offset),
-                )
-            )
-        else:
-            goals.append(leader_goal if i == 0 else old.goal(i, controller.hand_states0))
-            formations.append(None)
-    controller.hand_nav = NonholonomicNavigation(
-        old.params, goals, formations, scenario.obstacles, names=names
-    )
+    first = controller.hand_names[0]
+    spec = scenario.hands.get(first)
+    if spec is None or spec.follow is None:  # a follower keeps following
+        hands = {**scenario.hands, first: HandGoal(goal=tuple(map(float, leader_goal)))}
+        scenario = replace(scenario, hands=hands)
+    controller.hand_nav = build_hand_navigation(
+        scenario, controller.hand_names, controller.hand_states0
+    )[1]
 
 
 def random_finger_goals(
