@@ -88,6 +88,8 @@ class Tick:
         elapsed_s: wall time of the tick [s].
         hand_goals: each hand's goal ``(x, y, theta)`` at this tick (a follower's moves
             with its leader), shape ``(H, 3)``.
+        held: the agents (hand names, ``hand.finger`` labels) whose law could not be
+            evaluated this tick and that were held (``reason`` says why).
 
     ``hand_controls`` and ``finger_controls`` are the laws' outputs; the targets sent to
     the QP are these after the speed saturations and the fingertip step limits.
@@ -109,6 +111,7 @@ class Tick:
     hand_separation: float
     elapsed_s: float = 0.0
     hand_goals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    held: tuple[str, ...] = ()
 
 
 class Controller:
@@ -130,12 +133,16 @@ class Controller:
         self._unreachable_sets: set[str] = set()  # fingers the start could not pre-shape
         self.dt = scenario.dt
         model = robot.model
+        description = robot.description
+        self.hands = list(description.hands)
+        # the fingertip agents and their sets do not depend on q: built once, used by the
+        # start's pre-shaping and by the laws and the QP
+        self.finger_params = law_params("fingers", scenario.finger_params)
+        self.fingers, self._tips = build_finger_agents(self.hands, scenario, self.finger_params)
         self.q0 = self._start_configuration() if q0 is None else self._check_q(q0)
         if q0 is not None:
             self._warn_outside_limits(self.q0)
         self.configuration = Configuration(model, q=self.q0)
-        description = robot.description
-        self.hands = list(description.hands)
         self.plane: Any = self._work_plane(description.work_plane)
         self._plane_axes = plane_axes(self.plane)  # validated once, used every tick
         self.speeds = np.zeros(len(self.hands))  # §C speed state v_i
@@ -207,11 +214,9 @@ class Controller:
         """The scenario's start, with fingers outside their sets pre-shaped into them."""
         sc = self.scenario
         q = initial_configuration(self.robot, sc)
-        hands = list(self.robot.description.hands)
-        agents, tips = build_finger_agents(hands, sc, law_params("fingers", sc.finger_params))
-        labels = [agent.label for agent in agents]
+        labels = [agent.label for agent in self.fingers]
         q, self._unreachable_sets = preshape_fingers(
-            self.robot, hands, tips, labels, q, set(sc.initial_joints)
+            self.robot, self.hands, self._tips, labels, q, set(sc.initial_joints)
         )
         return q
 
@@ -255,11 +260,9 @@ class Controller:
 
     def _build_fingers(self) -> None:
         sc = self.scenario
-        self.finger_params = law_params("fingers", sc.finger_params)
         check_finger_names(self.robot.name, self.hands, sc)
-        self.fingers, tips = build_finger_agents(self.hands, sc, self.finger_params)
         self.finger_constraint = (
-            FingerConstraint(tips, alpha=sc.qp["barrier_alpha"]) if tips else None
+            FingerConstraint(self._tips, alpha=sc.qp["barrier_alpha"]) if self._tips else None
         )
         positions = self.measure_fingers(self.configuration)
         self.finger_laws = build_finger_laws(
@@ -367,11 +370,12 @@ class Controller:
         return self.hand_nav.control(i, agent_states)
 
     def command_hands(
-        self, config: Configuration, reasons: list[str]
+        self, config: Configuration, reasons: list[str], held_agents: list[str] | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Stages 1-3 for the hands: measure, evaluate each hand's law, set the twist targets.
 
-        Appends to ``reasons`` what could not be evaluated. Returns the hand states
+        Appends to ``reasons`` what could not be evaluated, and the hands held for it to
+        ``held_agents``. Returns the hand states
         ``(H, 3)``, the laws' ``(u, omega)`` ``(H, 2)``, ``phi`` ``(H,)`` and the goals
         ``(H, 3)``.
         """
@@ -389,6 +393,8 @@ class Controller:
                 c = self._hand_control(i, agent_states)
             except ConstraintViolation as exc:
                 reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
+                if held_agents is not None:
+                    held_agents.append(self.hand_names[i])
                 held[i] = True
                 continue
             phi[i] = c.phi
@@ -421,11 +427,12 @@ class Controller:
         return states, controls, phi, goals
 
     def command_fingers(
-        self, config: Configuration, reasons: list[str]
+        self, config: Configuration, reasons: list[str], held_agents: list[str] | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Stages 1-3 for the fingertips: measure, evaluate law (12), set the task targets.
 
-        Appends to ``reasons`` what could not be evaluated. Returns the positions relative
+        Appends to ``reasons`` what could not be evaluated, and the fingertips held for it
+        to ``held_agents``. Returns the positions relative
         to the hands ``(F, 3)``, the laws' velocities ``(F, 2 | 3)`` and ``phi`` ``(F,)``.
         """
         positions = self.measure_fingers(config)
@@ -450,6 +457,8 @@ class Controller:
                     phi_j, gradient, _ = law.phi_and_gradient(j, rows)
                 except ConstraintViolation as exc:
                     reasons.append(f"{exc}; holding it")  # the factor names the finger
+                    if held_agents is not None:
+                        held_agents.append(self.fingers[i].label)
                     commanded.append([0.0] * ldim)
                     sent.append([0.0] * ldim)
                     continue
@@ -458,11 +467,8 @@ class Controller:
                 commanded.append(u)
                 norm = math.sqrt(sum(c * c for c in u))
                 cap = min(max_speed, step_limit * math.dist(rows[j], goal_rows[j]))
-                sent.append(
-                    self._stable_target(law, j, rows, [c * (cap / norm) for c in u])
-                    if norm > cap
-                    else self._stable_target(law, j, rows, u)
-                )
+                target = [c * (cap / norm) for c in u] if norm > cap else u
+                sent.append(self._stable_target(law, j, rows, target))
             finger_controls[hand, :ldim] = commanded
             targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
         if self.finger_task is not None:
@@ -512,8 +518,9 @@ class Controller:
         config = self.configuration
         config.update(q)
         reasons: list[str] = []
-        states, controls, phi, goals = self.command_hands(config, reasons)
-        positions, finger_controls, finger_phi = self.command_fingers(config, reasons)
+        held: list[str] = []
+        states, controls, phi, goals = self.command_hands(config, reasons, held)
+        positions, finger_controls, finger_phi = self.command_fingers(config, reasons, held)
         n_h = len(self.hands)
         dim = self._finger_dim
         result = solve_ik(
@@ -559,4 +566,5 @@ class Controller:
             hand_separation=separation,
             elapsed_s=time.perf_counter() - start,
             hand_goals=goals,
+            held=tuple(held),
         )

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from dualnav.control.controller import Controller, Tick
 from dualnav.control.planar_outputs import output_dir, run_label, write_metrics
-from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario
+from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario, robot_reference
 from dualnav.errors import InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
@@ -41,22 +41,9 @@ class RobotRun:
 
 def load_robot_for(scenario: RobotScenario) -> Any:
     """The robot a scenario names: bundled name or a description path (relative to the file)."""
-    from dualnav.robot_models import list_robots, load_robot
+    from dualnav.robot_models import load_robot
 
-    name = scenario.robot
-    if name in list_robots():
-        return load_robot(name)
-    path = Path(name)
-    if not path.is_absolute():
-        path = scenario.base_dir / path
-    if not path.exists():
-        from dualnav.errors import ScenarioError
-
-        raise ScenarioError(
-            f"robot = {name!r}: not a bundled robot ({', '.join(list_robots())}) and no "
-            f"description file at {path}"
-        )
-    return load_robot(path)
+    return load_robot(robot_reference(scenario.robot, scenario.base_dir))
 
 
 def simulate_robot(
@@ -155,12 +142,6 @@ def _none_if_inf(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def _held_parts(reason: str) -> list[str]:
-    """The parts of a tick's reason that held an agent (``"...; holding it"``)."""
-    parts = reason.split("; ")
-    return [parts[i - 1] for i, part in enumerate(parts) if part == "holding it" and i > 0]
-
-
 def robot_metrics(run: RobotRun) -> dict[str, Any]:
     """``metrics.json`` of a robot run (SCENARIOS.md §2)."""
     ctrl = run.controller
@@ -240,18 +221,16 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     # A law that cannot be evaluated (a factor of its navigation function <= 0) held its
     # agent: a hand in an obstacle or another hand is a collision, a fingertip outside its
     # allowed set (e.g. the spacing of §B.6, which no QP row keeps) a violation.
-    held = [(k, t.reason) for k, t in enumerate(ticks) if "holding it" in t.reason]
+    held = [k for k, t in enumerate(ticks) if t.held]
     message = run.message
     if held:
-        hands_held = any("hand " in r.split("holding it")[0] for _, r in held)
-        collision = collision or hands_held
-        violation = violation or any(
-            not part.lstrip().startswith("hand ") for _, r in held for part in _held_parts(r)
-        )
-        k, reason = held[0]
+        labels = {label for k in held for label in ticks[k].held}
+        collision = collision or bool(labels & set(ctrl.hand_names))
+        violation = violation or bool(labels - set(ctrl.hand_names))
+        k = held[0]
         note = (
             f"a law could not be evaluated at {len(held)} ticks (its agent held), first at "
-            f"t = {run.times[k]:.6g} s: {reason}"
+            f"t = {run.times[k]:.6g} s: {ticks[k].reason}"
         )
         message = f"{message}; {note}" if message else note
     return {
@@ -298,8 +277,6 @@ def run_robot_scenario(
     null, so that two runs of the same file give byte-identical outputs.
     """
     scenario = load_robot_scenario(source, text)
-    if source and not source.startswith("built-in"):  # robot paths are relative to the file
-        scenario = replace(scenario, base_dir=Path(source).parent)
     robot = load_robot_for(scenario)
     live = None
     with output_dir(out_dir, run_label(str(source), scenario.name)) as out:

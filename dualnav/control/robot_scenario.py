@@ -124,8 +124,13 @@ class RobotScenario:
     base_dir: Path = Path(".")
 
 
-def _robot_reference(robot: str, base: Path) -> str:
-    """A bundled robot's name as it is, a description path made absolute (see below)."""
+def robot_reference(robot: str, base: Path) -> str:
+    """A bundled robot's name as it is; a description path, relative to ``base``, absolute.
+
+    Raises:
+        ScenarioError: neither a bundled name nor an existing file (the message says where
+            it looked).
+    """
     from dualnav.robot_models import list_robots
 
     if robot in list_robots():
@@ -164,7 +169,7 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
         base = path.parent
     root = Table(parse_toml(text, str(source)), "")
     name = root.string("name", "robot-scenario")
-    robot = _robot_reference(root.string("robot", "dualnav-bimanual"), base)
+    robot = robot_reference(root.string("robot", "dualnav-bimanual"), base)
     duration = root.number("duration", exclusive_minimum=0.0, unit="s")
     dt = root.number("dt", exclusive_minimum=0.0, unit="s")
     if dt > duration:
