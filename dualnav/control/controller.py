@@ -39,6 +39,7 @@ from dualnav.control.agents import (
 )
 from dualnav.control.finger_preshape import preshape_fingers
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
+from dualnav.control.targets import fingertip_target, saturate_unicycle
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
@@ -56,13 +57,6 @@ from dualnav.kinematics import (
 from dualnav.robot_models.description import WorkPlane
 
 __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
-
-#: A fingertip's velocity target moves it at most this fraction of its distance to the goal
-#: per control period (the discrete-time stability cap of law (12); see command_fingers).
-GOAL_STEP_FRACTION = 0.5
-#: Fingertip steps [m per period] above which a target is checked for overshoot.
-STABLE_CHECK_STEP = 1e-9
-MAX_TARGET_HALVINGS = 20
 
 
 @dataclass
@@ -415,15 +409,14 @@ class Controller:
             commands[:, 0] = self.speeds
             commands[:, 1] = np.where(held, 0.0, controls[:, 1])
         for i in range(n_h):
-            # Saturate to what the arm can do by one common factor: a uniform time scaling
-            # keeps the unicycle's path (the ratio u/omega) and the signs the law chose.
-            speed, turn = float(commands[i, 0]), float(commands[i, 1])
-            scale = min(
-                1.0,
-                self.scenario.hand_max_speed / max(abs(speed), 1e-300),
-                self.scenario.hand_max_turn_rate / max(abs(turn), 1e-300),
+            # saturated to what the arm can do, keeping the unicycle's path (control.targets)
+            speed, turn = saturate_unicycle(
+                float(commands[i, 0]),
+                float(commands[i, 1]),
+                self.scenario.hand_max_speed,
+                self.scenario.hand_max_turn_rate,
             )
-            self.twist_tasks[i].set_unicycle_command(scale * speed, scale * turn)
+            self.twist_tasks[i].set_unicycle_command(speed, turn)
         return states, controls, phi, goals
 
     def command_fingers(
@@ -441,11 +434,6 @@ class Controller:
         finger_phi = np.ones(n_f)  # 1 where the law cannot be evaluated (held fingers)
         max_speed = self.scenario.finger_max_speed
         targets = self._finger_targets
-        # Law (12) is continuous-time; sampled at dt it overshoots the goal once K times its
-        # stiffness there exceeds 1/dt (with K = 1 a finger held at its start oscillates,
-        # growing tenfold a tick). The target never asks for more than a fraction of the
-        # distance to the goal per period; far from the goal max_speed binds first.
-        step_limit = GOAL_STEP_FRACTION / self.dt
         for (law, idx), goal_rows in zip(self.finger_laws, self._finger_goal_rows, strict=True):
             ldim = law.goals.shape[1]
             hand = slice(idx[0], idx[0] + len(idx))  # a hand's fingers are consecutive
@@ -465,46 +453,13 @@ class Controller:
                 finger_phi[i] = phi_j
                 u = [gain * g for g in gradient]
                 commanded.append(u)
-                norm = math.sqrt(sum(c * c for c in u))
-                cap = min(max_speed, step_limit * math.dist(rows[j], goal_rows[j]))
-                target = [c * (cap / norm) for c in u] if norm > cap else u
-                sent.append(self._stable_target(law, j, rows, target))
+                # capped and checked for overshoot: the discrete-time limits of law (12)
+                sent.append(fingertip_target(law, j, rows, u, goal_rows[j], max_speed, self.dt))
             finger_controls[hand, :ldim] = commanded
             targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
         if self.finger_task is not None:
             self.finger_task.set_target_velocities(targets)
         return positions, finger_controls, finger_phi
-
-    def _stable_target(
-        self, law: Any, j: int, rows: list[list[float]], target: list[float]
-    ) -> list[float]:
-        """``target`` halved until law (12) where it leads in one period does not point back.
-
-        Near an interior stopping point by a barrier (a goal outside the set) the law is
-        stiff: sampled at dt, a step can overshoot the critical point, and the next one
-        come back (the fingertip flipping between two points every tick at the joints'
-        velocity limits). The planar simulator's test, applied to the tick: the target is
-        kept if the law at ``rows[j] + target dt`` (the other fingers where they are) does
-        not reverse it, else halved, at most :data:`MAX_TARGET_HALVINGS` times (then 0).
-        Steps below :data:`STABLE_CHECK_STEP` are not checked.
-        """
-        dt = self.dt
-        if sum(c * c for c in target) * dt * dt <= STABLE_CHECK_STEP**2:
-            return target
-        moved = list(rows)
-        for _ in range(MAX_TARGET_HALVINGS):
-            moved[j] = [p + c * dt for p, c in zip(rows[j], target, strict=True)]
-            try:
-                gradient = law.phi_and_gradient(j, moved)[1]
-            except ConstraintViolation:  # the step would leave the set
-                gradient = None
-            # law (12) there is -K grad: it keeps the direction iff grad . target <= 0
-            if gradient is not None:
-                slope = sum(g * c for g, c in zip(gradient, target, strict=True))
-                if slope <= 0.0:
-                    return target
-            target = [0.5 * c for c in target]
-        return [0.0] * len(target)
 
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.
