@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from dualnav.control.planar_records import PlanarResult
 from dualnav.control.planar_scenario import PlanarScenario
-from dualnav.control.planar_simulator import PlanarResult
 from dualnav.errors import DualnavError, InvalidParameter
 from dualnav.navigation.core import wrap_angle
 

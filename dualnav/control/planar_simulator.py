@@ -28,11 +28,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
+from dualnav.control.planar_records import MinimaTracker, PlanarResult, Recorder, output_times
 from dualnav.control.planar_scenario import PlanarScenario
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation
@@ -58,134 +59,6 @@ _DIVERGENCE_HINTS = {
 #: output interval ``dt`` longer than this is split into equal control periods, so that the
 #: motion does not depend on ``dt`` (SCENARIOS.md §1: ``dt`` is the output interval).
 MAX_CONTROL_PERIOD = 2e-3
-
-
-@dataclass
-class PlanarResult:
-    """What a planar run produced.
-
-    Attributes:
-        times: output sample times [s], shape ``(T,)``.
-        states: agent states at the samples, shape ``(T, N, 2 | 3 | 4)``.
-        phi: navigation function values, shape ``(T, N)``.
-        controls: control inputs at the samples, shape ``(T, N, 2)``: (u, omega) or (ux, uy).
-        goals: the agents' goals at the samples, shape ``(T, N, 2 | 3)``.
-        status: ``"completed"``, ``"collision"``, ``"interrupted"`` (Ctrl-C) or
-            ``"diverged"`` (more than :data:`MAX_STEPS_PER_SAMPLE` steps between samples).
-        message: why a run stopped early.
-        steps: number of integrator steps.
-        wall_time_s: wall time of the run [s].
-        tracker: running minima and path lengths measured at every step.
-    """
-
-    times: np.ndarray
-    states: np.ndarray
-    phi: np.ndarray
-    controls: np.ndarray
-    goals: np.ndarray
-    status: str
-    message: str
-    steps: int
-    wall_time_s: float
-    tracker: MinimaTracker
-
-
-@dataclass
-class MinimaTracker:
-    """Minima over every integrator step: distances, clearances, finger margins, path length."""
-
-    scenario: PlanarScenario
-    law: Any
-    min_agent_distance: np.ndarray = field(init=False)
-    min_obstacle_clearance: np.ndarray = field(init=False)
-    min_margin: np.ndarray = field(init=False)  # (N, 3): d_max, d_min, angle
-    path_length: np.ndarray = field(init=False)
-    dense_path: list[np.ndarray] = field(init=False)  # positions (N, 2), for the plot
-
-    def __post_init__(self) -> None:
-        self.dense_path = []
-        self._last_stored: np.ndarray | None = None
-        scale = 1e-3
-        if self.scenario.law == "fingers":
-            scale = 1e-2 * min(a.sector.d_max for a in self.scenario.agents if a.sector)
-        self._store_distance = scale
-        n = len(self.scenario.agents)
-        self.min_agent_distance = np.full(n, np.inf)
-        self.min_obstacle_clearance = np.full(n, np.inf)
-        self.min_margin = np.full((n, 3), np.inf)
-        self.path_length = np.zeros(n)
-        self._radii = np.array([a.radius for a in self.scenario.agents])
-        self._centers = np.array([o.center for o in self.scenario.obstacles]).reshape(-1, 2)
-        self._obstacle_radii = np.array([o.radius for o in self.scenario.obstacles])
-
-    def update(self, positions: np.ndarray, previous: np.ndarray | None) -> None:
-        """Fold in the agents' positions ``(N, 2)`` after a step from ``previous``."""
-        n = positions.shape[0]
-        if previous is not None:
-            self.path_length += np.linalg.norm(positions - previous, axis=1)
-        if (
-            self._last_stored is None
-            or np.max(np.abs(positions - self._last_stored)) >= self._store_distance
-        ):
-            self._last_stored = positions.copy()
-            self.dense_path.append(self._last_stored)
-        if n > 1:
-            diff = positions[:, None, :] - positions[None, :, :]
-            dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-            dist -= self._radii[:, None] + self._radii[None, :]
-            np.fill_diagonal(dist, np.inf)
-            np.minimum(self.min_agent_distance, dist.min(axis=1), out=self.min_agent_distance)
-        if self._centers.shape[0]:
-            diff = positions[:, None, :] - self._centers[None, :, :]
-            clearance = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) - self._obstacle_radii
-            np.minimum(
-                self.min_obstacle_clearance, clearance.min(axis=1), out=self.min_obstacle_clearance
-            )
-        if self.scenario.law == "fingers":
-            for i in range(n):
-                m = self.law.margins(i, positions[i])
-                row = self.min_margin[i]
-                row[0] = min(row[0], m.d_max)
-                row[1] = min(row[1], m.d_min)
-                row[2] = min(row[2], m.angle)
-
-
-class _Recorder:
-    """Preallocated output arrays, one row per output sample."""
-
-    def __init__(self, n_rows: int, n_agents: int, state_dim: int, goal_dim: int) -> None:
-        self.times = np.zeros(n_rows)
-        self.states = np.zeros((n_rows, n_agents, state_dim))
-        self.phi = np.zeros((n_rows, n_agents))
-        self.controls = np.zeros((n_rows, n_agents, 2))
-        self.goals = np.zeros((n_rows, n_agents, goal_dim))
-        self.rows = 0
-
-    def add(
-        self,
-        t: float,
-        states: np.ndarray,
-        phi: list[float],
-        controls: np.ndarray,
-        goals: np.ndarray,
-    ) -> None:
-        r = self.rows
-        self.times[r] = t
-        self.states[r] = states
-        self.phi[r] = phi
-        self.controls[r] = controls
-        self.goals[r] = goals
-        self.rows += 1
-
-
-def _output_times(duration: float, dt: float) -> np.ndarray:
-    """``0, dt, 2 dt, ...`` up to ``duration`` (SCENARIOS.md §1: a row every ``dt``).
-
-    When ``duration`` is not a multiple of ``dt`` the run ends at the last multiple below
-    it, as ``dualnav run`` does.
-    """
-    n = int(math.floor(duration / dt + 1e-9))
-    return dt * np.arange(n + 1)
 
 
 def simulate_planar(
@@ -216,9 +89,9 @@ class _Run:
         self.scenario = scenario
         self.law = scenario.build_law()
         self.duration = duration
-        self.times = _output_times(duration, scenario.dt)
+        self.times = output_times(duration, scenario.dt)
         self.n = len(scenario.agents)
-        self.recorder = _Recorder(len(self.times), self.n, self.state_dim, self.goal_dim)
+        self.recorder = Recorder(len(self.times), self.n, self.state_dim, self.goal_dim)
         self.tracker = MinimaTracker(scenario, self.law)
         self.progress = progress
         self.steps = 0
