@@ -253,9 +253,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DualnavError as exc:
         print(f"dualnav: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except OSError as exc:  # an output file that cannot be written (permissions, disk full)
-        where = f" {exc.filename!s}" if exc.filename else ""
-        print(f"dualnav: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+    except OSError as exc:  # mostly an output that cannot be written (permissions, disk full)
+        where = f"{exc.filename!s}: " if exc.filename else ""
+        print(f"dualnav: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("dualnav: interrupted", file=sys.stderr)

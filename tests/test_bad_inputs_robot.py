@@ -310,7 +310,12 @@ BAD_SCENARIOS = [
     (
         "work-plane-normal-to-heading",
         GRASP + "\n[work_plane]\nx_axis = [0.0, 1.0, 0.0]\ny_axis = [0.0, 0.0, 1.0]\n",
-        ["heading axis of 'left_hand' is normal to the work plane", "choose another"],
+        [
+            "work_plane: hand 'left' (frame 'left_hand'): its heading axis [1.0, 0.0, 0.0]",
+            "(nearly) normal to the work plane",
+            "(projected length ",
+            "choose work-plane axes along the heading",
+        ],
     ),
 ]
 
@@ -491,8 +496,9 @@ BAD_DESCRIPTIONS = [
         tiny_urdf(),
         [
             "hands[0].frame_parent = 'left_forearm'",
-            "no such frame",
-            "its frames are: base, left_shoulder, left_upper, left_elbow, left_fore",
+            "no such frame in the model (did you mean 'left_fore' or",
+            # links first, then the joints' frames
+            "its frames are: base, left_upper, left_fore, left_finger, right_upper",
         ],
     ),
     (
@@ -509,6 +515,50 @@ BAD_DESCRIPTIONS = [
         _replace(TINY_TOML, '"left_shoulder", "left_elbow"', '"left_shoulder", "elbow"'),
         tiny_urdf(),
         ["hands[0].arm_joints[1] = 'elbow'", "no such joint", "left_shoulder, left_elbow"],
+    ),
+    (
+        "fixed-joint-as-arm-joint",
+        _replace(
+            TINY_TOML, '"left_shoulder", "left_elbow"', '"left_shoulder", "left_elbow", "fix"'
+        ),
+        tiny_urdf().replace(
+            "</robot>",
+            '  <link name="extra"/><joint name="fix" type="fixed"><parent link="left_fore"/>'
+            '<child link="extra"/></joint>\n</robot>',
+        ),
+        ["hands[0].arm_joints[2] = 'fix' is a fixed joint in the URDF", "expected a movable"],
+    ),
+    (
+        "misspelt-arm-joint",
+        _replace(TINY_TOML, '"left_shoulder", "left_elbow"', '"left_shoulder", "left_elbw"'),
+        tiny_urdf(),
+        ["arm_joints[1] = 'left_elbw': no such joint", "(did you mean 'left_elbow'"],
+    ),
+    (
+        "one-frame-for-two-hands",
+        _replace(
+            TINY_TOML,
+            'frame = "right_palm"\nframe_parent = "right_fore"\nframe_offset = [0.3, 0.0, 0.0]',
+            'frame = "left_palm"',
+        ),
+        tiny_urdf(),
+        ["hands[1].frame = 'left_palm'", "hands[0]'s frame: expected one frame per hand"],
+    ),
+    (
+        "xacro-file",
+        TINY_TOML,
+        tiny_urdf().replace(
+            '<robot name="tiny">',
+            '<robot name="tiny" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            '<xacro:property name="L" value="0.3"/>',
+        ),
+        ["'<xacro:property>' is xacro, not URDF", "expand it first (xacro tiny.urdf >"],
+    ),
+    (
+        "xacro-expression",
+        TINY_TOML,
+        tiny_urdf().replace('<origin xyz="0.3 0 0"', '<origin xyz="${L} 0 0"', 1),
+        ["'${L} 0 0' is xacro, not URDF"],
     ),
     (
         "continuous-joint",
@@ -581,7 +631,7 @@ BAD_DESCRIPTIONS = [
         "unknown-description-key",
         _replace(TINY_TOML, 'name = "tiny"', 'name = "tiny"\ncolour = 1'),
         tiny_urdf(),
-        ["unknown key 'colour' in the top level", "hands, name, neutral"],
+        ["unknown key 'colour' in the top level", "hands, independent_mimic_joints, name"],
     ),
     (
         "description-toml-syntax",
@@ -617,6 +667,100 @@ def test_a_bad_robot_description_exits_2_with_one_line(toml, urdf, expected, tmp
     path = write_tiny(tmp_path, toml, urdf)
     code, _, err = run_cli(["run", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
     assert_one_line(code, err, expected)
+
+
+# --------------------------------------------------------------------------------------
+# Suspicious but legal descriptions: they load and run, with one warning line each.
+SUSPICIOUS_DESCRIPTIONS = [
+    # (id, description TOML, URDF, substrings of the warning)
+    (
+        "mimic-joint",
+        TINY_TOML,
+        tiny_urdf().replace(
+            '<axis xyz="0 0 1"/><limit lower="-0.5"',
+            '<axis xyz="0 0 1"/><mimic joint="left_elbow"/><limit lower="-0.5"',
+            1,
+        ),
+        ["mimic joints left_finger_joint (mimics left_elbow)", "independent_mimic_joints = true"],
+    ),
+    (
+        "finger-plane-the-finger-cannot-move-in",
+        TINY_TOML.replace(
+            "finger_plane_y = [0.0, 1.0, 0.0]", "finger_plane_y = [0.0, 0.0, 1.0]", 1
+        ),
+        tiny_urdf(),
+        ["hands[0].fingers[0] (left.index)", "0.0% in the finger plane", "barely move"],
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "toml, urdf, expected",
+    [(t, u, e) for _, t, u, e in SUSPICIOUS_DESCRIPTIONS],
+    ids=[i for i, _, _, _ in SUSPICIOUS_DESCRIPTIONS],
+)
+def test_a_suspicious_description_runs_with_one_warning(toml, urdf, expected, tmp_path, capsys):
+    path = write_tiny(tmp_path, toml, urdf)
+    code, _, err = run_cli(
+        ["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert code == 0, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dualnav: warning: "), err
+    for part in expected:
+        assert part in lines[0], (part, lines[0])
+
+
+def test_acknowledged_mimic_joints_load_silently(tmp_path, capsys):
+    toml, urdf = SUSPICIOUS_DESCRIPTIONS[0][1:3]
+    toml = toml.replace('urdf = "tiny.urdf"', 'urdf = "tiny.urdf"\nindependent_mimic_joints = true')
+    path = write_tiny(tmp_path, toml, urdf)
+    code, _, err = run_cli(
+        ["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert (code, err) == (0, "")
+
+
+def test_a_finger_joint_left_out_of_its_list_draws_a_warning(tmp_path):
+    from dualnav.errors import DualnavWarning
+    from dualnav.robot_models import load_robot
+
+    urdf = tiny_urdf().replace(
+        "</robot>",
+        '  <link name="left_tip2"/><joint name="left_finger2" type="revolute">'
+        '<parent link="left_finger"/><child link="left_tip2"/><origin xyz="0.02 0 0"/>'
+        '<axis xyz="0 0 1"/><limit lower="-0.5" upper="0.5" velocity="2" effort="1"/>'
+        "</joint>\n</robot>",
+    )
+    toml = TINY_TOML.replace('tip_parent = "left_finger"', 'tip_parent = "left_tip2"', 1)
+    toml = toml.replace("tip_offset = [0.04, 0.0, 0.0]", "tip_offset = [0.02, 0.0, 0.0]", 1)
+    write_tiny(tmp_path, toml, urdf)
+    with pytest.warns(DualnavWarning, match=r"leaves out the joints \['left_finger2'\]"):
+        load_robot(tmp_path / "tiny.toml")
+
+
+def test_a_scenario_work_plane_nearly_normal_to_a_heading_is_refused(tmp_path, capsys):
+    # the left hand's heading at the start is at 0.5 rad in the x-y plane (left_elbow = 0.5);
+    # a plane whose normal is that heading tilted by asin(0.05) leaves it a projection 0.05
+    heading = np.array([math.cos(0.5), math.sin(0.5), 0.0])
+    normal = math.sqrt(1 - 0.05**2) * heading + 0.05 * np.array([0.0, 0.0, 1.0])
+    x_axis = np.array([-math.sin(0.5), math.cos(0.5), 0.0])
+    y_axis = np.cross(normal, x_axis)
+    path = write_tiny(tmp_path)
+    path.write_text(
+        TINY_SCENARIO + f"\n[work_plane]\norigin = [0.4, 0.0, 0.0]\nx_axis = {x_axis.tolist()}\n"
+        f"y_axis = {y_axis.tolist()}\n"
+    )
+    code, _, err = run_cli(["run", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
+    assert_one_line(
+        code,
+        err,
+        [
+            "work_plane: hand 'left' (frame 'left_palm')",
+            "(nearly) normal to the work plane",
+            "expected >= 0.1",
+        ],
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -949,7 +1093,117 @@ API_CASES = [
         InvalidParameter,
         ["goal term N = nan", ">= 0"],
     ),
+    # wrong types and values at the API's entry points (not only in files)
+    (
+        "simulate-planar-negative-duration",
+        lambda: _simulate_planar()(_planar("s0-fig1"), duration=-1.0),
+        InvalidParameter,
+        ["simulate_planar: duration = -1.0", "finite number > 0 [s]"],
+    ),
+    (
+        "simulate-planar-nan-duration",
+        lambda: _simulate_planar()(_planar("s0-fig1"), duration=math.nan),
+        InvalidParameter,
+        ["duration = nan"],
+    ),
+    (
+        "simulate-planar-string-duration",
+        lambda: _simulate_planar()(_planar("s0-fig1"), duration="1"),
+        InvalidParameter,
+        ["duration = '1'"],
+    ),
+    (
+        "simulate-planar-none",
+        lambda: _simulate_planar()(None),
+        InvalidParameter,
+        ["scenario is a NoneType", "expected a PlanarScenario"],
+    ),
+    (
+        "load-planar-scenario-number",
+        lambda: _planar(123),
+        InvalidParameter,
+        ["source = 123", "expected a file path or built-in name"],
+    ),
+    (
+        "load-planar-scenario-bytes",
+        lambda: _planar("x", b"name = 'x'"),
+        InvalidParameter,
+        ["text of type bytes"],
+    ),
+    (
+        "load-robot-scenario-number",
+        lambda: _robot_scenario(123),
+        InvalidParameter,
+        ["load_robot_scenario(source, text=None): source = 123"],
+    ),
+    (
+        "load-robot-none",
+        lambda: _load_robot(None),
+        DualnavError,
+        ["robot = None", "expected a bundled robot name"],
+    ),
+    (
+        "controller-arguments-swapped",
+        lambda: _controller()(_robot_scenario("grasp"), _bimanual()),
+        InvalidParameter,
+        ["got a RobotScenario and a Robot", "in that order"],
+    ),
+    (
+        "controller-planar-scenario",
+        lambda: _controller()(_bimanual(), _planar("s0-fig1")),
+        InvalidParameter,
+        ["got a Robot and a PlanarScenario"],
+    ),
+    (
+        "simulate-robot-nan-duration",
+        lambda: _simulate_robot()(_robot_scenario("grasp"), duration=math.nan),
+        InvalidParameter,
+        ["simulate_robot: duration = nan"],
+    ),
+    (
+        "simulate-robot-negative-duration",
+        lambda: _simulate_robot()(_robot_scenario("grasp"), duration=-1),
+        InvalidParameter,
+        ["simulate_robot: duration = -1"],
+    ),
 ]
+
+
+def _load_robot(name):
+    from dualnav.robot_models import load_robot
+
+    return load_robot(name)
+
+
+def _simulate_planar():
+    from dualnav.control import simulate_planar
+
+    return simulate_planar
+
+
+def _planar(source, text=None):
+    from dualnav.control import load_planar_scenario
+
+    return load_planar_scenario(source, text)
+
+
+def _robot_scenario(source):
+    from dualnav.control.robot_scenario import load_robot_scenario
+
+    return load_robot_scenario(source)
+
+
+def _controller():
+    from dualnav.control.controller import Controller
+
+    return Controller
+
+
+def _simulate_robot():
+    from dualnav.control.robot_run import simulate_robot
+
+    return simulate_robot
+
 
 VIOLATIONS = [
     # (id, call, factor named, substrings of the message): states outside the allowed set

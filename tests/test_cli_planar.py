@@ -194,6 +194,31 @@ BAD_FILES = [
         ["agents[2].goal", "workspace"],
     ),
     ("no-agents", 'name = "x"\nlaw = "fingers"\nduration = 1.0\ndt = 0.1\n', ["agents is missing"]),
+    # finite numbers whose squares or step counts overflow: refused when read
+    (
+        "huge-d-max",
+        _replace(FINGERS, "d_min = 0.01, d_max = 0.02 }", "d_min = 0.01, d_max = 1e300 }"),
+        ["agents[0].sector.d_max = 1e+300", "expected a number of magnitude <= 1e+12 [m]"],
+    ),
+    (
+        "huge-start-speed",
+        _replace(
+            DYNAMIC,
+            "start = [0, 0.05, 1.5707963267948966, 0.0]",
+            "start = [0, 0.05, 1.5707963267948966, 1.7e308]",
+        ),
+        ["agents[0].start[3] = 1.7e+308", "magnitude <= 1e+12"],
+    ),
+    (
+        "huge-workspace",
+        _replace(DYNAMIC, "workspace_radius = 1.0", "workspace_radius = 1e300"),
+        ["params.workspace_radius = 1e+300", "magnitude <= 1e+12"],
+    ),
+    (
+        "denormal-max-displacement",
+        DYNAMIC + "\n[integrator]\nmax_displacement = 5e-324\n",
+        ["integrator.max_displacement = 5e-324", "expected a number >= 1e-09 [m]"],
+    ),
 ]
 
 
@@ -216,6 +241,45 @@ def test_a_bad_file_exits_2_with_one_line_naming_the_problem(text, expected, tmp
 def test_a_missing_file_is_a_bad_input(tmp_path, capsys):
     code, _, err = run_cli(["simulate", str(tmp_path / "none.toml")], capsys)
     assert code == 2 and "no such file" in err
+
+
+@pytest.mark.parametrize("command", ["simulate", "run"])
+def test_a_device_or_fifo_is_refused_instead_of_read_forever(command, tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    for path in ("/dev/zero", str(fifo)):
+        code, _, err = run_cli([command, path, "--out", str(tmp_path / "o")], capsys)
+        assert code == 2
+        assert (
+            err.strip()
+            == f"dualnav: error: {path}: not a regular file: expected a TOML scenario file"
+        )
+
+
+def test_goals_that_cannot_all_be_reached_run_with_a_warning(tmp_path, capsys):
+    # the follower mirrors the leader's goal (0.1, 0) onto (-0.1, 0), inside this obstacle
+    text = FIG1 + "\n[[obstacles]]\ncenter = [-0.1, 0.0]\nradius = 0.05\n"
+    text = _replace(text, "duration = 60.0", "duration = 0.05")
+    path = tmp_path / "f.toml"
+    path.write_text(text)
+    code, _, err = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys
+    )
+    assert code == 0, err
+    assert "its goal once its leader is at its own" in err and "inside obstacles[0]" in err
+    # two §C agents given one goal
+    text = _replace(
+        DYNAMIC, "goal = [0, -0.05, -1.5707963267948966]", "goal = [0, 0.05, 1.5707963267948966]"
+    )
+    text = _replace(text, "duration = 200.0", "duration = 0.01")
+    path.write_text(text)
+    code, _, err = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o2"), "--no-plot"], capsys
+    )
+    assert code == 0, err
+    assert "are 0 m apart, not more than the sum of their radii 0.02 m" in err
 
 
 def test_an_unknown_builtin_lists_the_known_ones(capsys):

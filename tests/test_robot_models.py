@@ -376,25 +376,27 @@ def test_unknown_robot_name():
     with pytest.raises(RobotDescriptionError) as info:
         load_robot("dualnav-bimanul")
     assert str(info.value) == (
-        "robot 'dualnav-bimanul': not a bundled robot (dualnav-bimanual, alex_psyonic_hands, "
-        "baxter) and not a robot description file"
+        "robot 'dualnav-bimanul' (did you mean 'dualnav-bimanual'?): not a bundled robot "
+        "(dualnav-bimanual, alex_psyonic_hands, baxter) and not a robot description file"
     )
 
 
 def test_missing_frame_lists_the_frames(tmp_path):
     toml = USER_TOML.replace('frame_parent = "left_fore"', 'frame_parent = "left_forearm"')
     assert load_error(tmp_path, FrameNotFound, toml) == (
-        "hands[0].frame_parent = 'left_forearm': no such frame in the model; its frames are: "
-        "base, left_shoulder, left_upper, left_elbow, left_fore, left_finger_joint, "
-        "left_finger, right_shoulder, right_upper, right_elbow, right_fore, "
-        "right_finger_joint, right_finger"
+        "hands[0].frame_parent = 'left_forearm': no such frame in the model (did you mean "
+        "'left_fore' or 'left_finger' or 'left_shoulder'?); its frames are: "
+        "base, left_upper, left_fore, left_finger, right_upper, right_fore, right_finger, "
+        "left_shoulder, left_elbow, left_finger_joint, right_shoulder, right_elbow, "
+        "right_finger_joint"
     )
 
 
 def test_missing_joint_lists_the_joints(tmp_path):
     toml = USER_TOML.replace('"left_shoulder", "left_elbow"', '"left_shoulder", "elbow"')
     assert load_error(tmp_path, FrameNotFound, toml) == (
-        "hands[0].arm_joints[1] = 'elbow': no such joint in the model; its joints are: "
+        "hands[0].arm_joints[1] = 'elbow': no such joint in the model (did you mean "
+        "'left_elbow' or 'right_elbow'?); its movable joints are: "
         "left_shoulder, left_elbow, left_finger_joint, right_shoulder, right_elbow, "
         "right_finger_joint"
     )
@@ -469,8 +471,9 @@ def test_malformed_toml(tmp_path):
         (
             'name = "tiny"',
             'name = "tiny"\ncolour = "red"',
-            "unknown key 'colour' in the top level; expected one of: hands, name, neutral, "
-            "package_dirs, reference_posture, srdf, urdf, work_plane",
+            "unknown key 'colour' in the top level; expected one of: hands, "
+            "independent_mimic_joints, name, neutral, package_dirs, reference_posture, srdf, "
+            "urdf, work_plane",
         ),
         (
             "frame_offset = [0.3, 0.0, 0.0]\narm",
@@ -564,7 +567,10 @@ def test_neutral_fingertip_outside_its_sector_is_refused(tmp_path):
 def test_unknown_neutral_joint_lists_the_joints(tmp_path):
     toml = USER_TOML.replace("left_elbow = 0.5", "left_knee = 0.5")
     message = load_error(tmp_path, FrameNotFound, toml)
-    assert message.startswith("neutral key = 'left_knee': no such joint in the model; its joints")
+    assert message.startswith(
+        "neutral key = 'left_knee': no such joint in the model (did you mean 'left_elbow'?); "
+        "its movable joints"
+    )
 
 
 def test_alex_hands_reach_the_enclose_goals_around_the_plane_origin(alex):

@@ -116,3 +116,19 @@ def test_hand_distance_metrics_follow_the_planar_definitions(runs):
         error = final.hand_states[i, 2] - final.hand_goals[i, 2]
         wrapped = (error + np.pi) % (2 * np.pi) - np.pi
         assert metrics["agents"][name]["final_heading_error"] == pytest.approx(wrapped, abs=1e-12)
+
+
+def test_ticks_without_a_qp_solution_are_counted_and_explained_in_the_message():
+    import dataclasses
+
+    run = simulate_robot(load_robot_scenario("grasp"), duration=0.02)
+    assert robot_metrics(run)["message"] == ""
+    reason = "daqp found no solution; relaxed problem: daqp found no solution"
+    for k in (3, 5):  # as solve_ik reports a tick whose QP and relaxed QP both failed
+        run.ticks[k] = dataclasses.replace(run.ticks[k], status="zero", reason=reason)
+    metrics = robot_metrics(run)
+    assert metrics["qp_failures"] == 2 and metrics["qp_zero"] == 2
+    assert metrics["message"] == (
+        f"the QP had no solution at 2 of {len(run.ticks)} ticks (the robot held still), "
+        f"first at t = 0.006 s: {reason}"
+    )

@@ -6,6 +6,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from dualnav.control.schema import read_text_file
 from dualnav.errors import ScenarioError
 
 _KINDS = ("planar", "robot")
@@ -40,10 +41,5 @@ def resolve(kind: str, name_or_path: str) -> tuple[str, str]:
     # a folder that happens to carry a built-in's name (say an earlier `--out grasp`) is
     # not a scenario file
     if path.suffix == ".toml" or path.is_file() or "/" in name_or_path:
-        try:
-            return str(path), path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ScenarioError(f"{path}: no such file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{path}: cannot read the file ({exc})") from exc
+        return str(path), read_text_file(path)
     return f"built-in {name_or_path}", builtin_text(kind, name_or_path)

@@ -54,7 +54,9 @@ from dualnav.kinematics import (
     plane_axes,
     solve_ik,
 )
+from dualnav.robot_models import Robot
 from dualnav.robot_models.description import WorkPlane
+from dualnav.robot_models.loader import MIN_HEADING_PROJECTION
 
 __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
 
@@ -122,6 +124,13 @@ class Controller:
     """
 
     def __init__(self, robot: Any, scenario: RobotScenario, q0: np.ndarray | None = None) -> None:
+        if not isinstance(robot, Robot) or not isinstance(scenario, RobotScenario):
+            raise InvalidParameter(
+                f"Controller(robot, scenario): got a {type(robot).__name__} and a "
+                f"{type(scenario).__name__}: expected a Robot (from load_robot) and a "
+                "RobotScenario (from load_robot_scenario), in that order (simulate_robot "
+                "takes them the other way round)"
+            )
         self.robot = robot
         self.scenario = scenario
         self._unreachable_sets: set[str] = set()  # fingers the start could not pre-shape
@@ -139,6 +148,7 @@ class Controller:
         self.configuration = Configuration(model, q=self.q0)
         self.plane: Any = self._work_plane(description.work_plane)
         self._plane_axes = plane_axes(self.plane)  # validated once, used every tick
+        self._check_headings()
         self.speeds = np.zeros(len(self.hands))  # §C speed state v_i
         # the hands' planar twist tasks also measure the hand states (§D.1)
         self.twist_tasks = [
@@ -235,6 +245,28 @@ class Controller:
             return plane
         except InvalidParameter as exc:
             raise ScenarioError(f"work_plane: {exc}") from exc
+
+    def _check_headings(self) -> None:
+        """Each hand's heading axis at the start lies along the work plane (§D.1).
+
+        The description's plane is checked at the neutral configuration when the robot is
+        loaded; a scenario's ``[work_plane]`` or start can differ. Same threshold.
+        """
+        normal = self.plane.normal
+        for hand in self.hands:
+            rotation = self.configuration.get_frame_rotation(hand.frame)
+            axis = rotation @ hand.heading_axis
+            projected = float(np.linalg.norm(axis - (axis @ normal) * normal))
+            if projected < MIN_HEADING_PROJECTION:
+                where = "work_plane" if self.scenario.work_plane else "the robot's work_plane"
+                raise ScenarioError(
+                    f"{where}: hand {hand.name!r} (frame {hand.frame!r}): its heading axis "
+                    f"{hand.heading_axis.tolist()} is at the start {np.round(axis, 4).tolist()} "
+                    f"in the world, (nearly) normal to the work plane of normal "
+                    f"{np.round(normal, 4).tolist()} (projected length {projected:.3g}, "
+                    f"expected >= {MIN_HEADING_PROJECTION}): the heading angle of §D.1 is "
+                    "ill-defined; choose work-plane axes along the heading, or another start"
+                )
 
     def _build_hand_law(self) -> None:
         sc = self.scenario

@@ -9,17 +9,21 @@ whose one-line message names the key, the value and what was expected.
 from __future__ import annotations
 
 import math
+import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dualnav.control.schema import Table, describe, parse_toml, read_toml
-from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
+from dualnav.control.schema import Table, describe, parse_toml, read_text_file
+from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
 from dualnav.navigation.obstacles import CircleObstacle
 
 LAWS = ("nonholonomic", "fingers", "dynamic")
+#: Most output rows of a planar run (``duration / dt``).
+MAX_OUTPUT_ROWS = 5e6
 
 # TOML key -> dataclass field of the law's parameter object.
 _PARAM_KEYS: dict[str, dict[str, str]] = {
@@ -202,14 +206,20 @@ class PlanarScenario:
 
 def load_planar_scenario(source: str | Path, text: str | None = None) -> PlanarScenario:
     """Read and validate a planar scenario: a file, a built-in name, or ``text`` if given."""
+    if not isinstance(source, (str, os.PathLike)) or not isinstance(text, (str, type(None))):
+        raise InvalidParameter(
+            f"load_planar_scenario(source, text=None): source = {describe(source)}, text of "
+            f"type {type(text).__name__}: expected a file path or built-in name, and None or "
+            "the TOML text as a str"
+        )
     if text is None and not Path(source).is_file():
         from dualnav.control.builtin import builtin_names, builtin_text
 
         if str(source) in builtin_names("planar"):
             text = builtin_text("planar", str(source))
-    data = parse_toml(text, str(source)) if text is not None else read_toml(source)
     if text is None:
-        text = Path(source).read_text(encoding="utf-8")
+        text = read_text_file(source)
+    data = parse_toml(text, str(source))
     scenario = _parse(Table(data, ""), text)
     _check_start(scenario)
     return scenario
@@ -222,9 +232,10 @@ def _parse(root: Table, text: str) -> PlanarScenario:
     dt = root.number("dt", exclusive_minimum=0.0, unit="s")
     if dt > duration:
         raise ScenarioError(f"dt = {dt!r}: expected a value <= duration = {duration!r} [s]")
-    if duration / dt > 5e6:
+    if duration / dt > MAX_OUTPUT_ROWS:
         raise ScenarioError(
-            f"dt = {dt!r}: duration / dt = {duration / dt:.3g} output rows; expected at most 5e6"
+            f"dt = {dt!r}: duration / dt = {duration / dt:.3g} output rows; expected at most "
+            f"{MAX_OUTPUT_ROWS:g}"
         )
     params_table = root.table("params", {})
     params, hand = _parse_params(law, params_table)
@@ -387,8 +398,8 @@ def _parse_obstacle(table: Table) -> CircleObstacle:
 def _parse_integrator(table: Table) -> IntegratorOptions:
     max_disp = None
     if table.has("max_displacement"):
-        max_disp = table.number("max_displacement", exclusive_minimum=0.0, unit="m")
-    max_rot = table.number("max_rotation", 0.01, exclusive_minimum=0.0, unit="rad")
+        max_disp = table.number("max_displacement", minimum=1e-9, unit="m")
+    max_rot = table.number("max_rotation", 0.01, minimum=1e-9, unit="rad")
     table.finish(("max_displacement", "max_rotation"))
     return IntegratorOptions(max_disp, max_rot)
 
@@ -431,25 +442,80 @@ def _check_follow(agents: tuple[PlanarAgent, ...]) -> None:
             chain.append(nxt)
 
 
+def final_goals(scenario: PlanarScenario) -> list[np.ndarray | None]:
+    """Each agent's goal once its leaders stand at theirs (a follower's ``M g + o``, §A.3).
+
+    ``None`` for agents without a goal (fingers without one).
+    """
+    by_name = {a.name: a for a in scenario.agents}
+    out: dict[str, np.ndarray | None] = {}
+
+    def goal_of(agent: PlanarAgent) -> np.ndarray | None:
+        if agent.name not in out:
+            if agent.follow is None:
+                out[agent.name] = None if agent.goal is None else np.array(agent.goal, float)
+            else:  # the chains have no cycle (_check_follow)
+                leader = goal_of(by_name[agent.follow.agent])
+                out[agent.name] = (
+                    None
+                    if leader is None
+                    else np.array(agent.follow.matrix) @ leader + np.array(agent.follow.offset)
+                )
+        return out[agent.name]
+
+    return [goal_of(a) for a in scenario.agents]
+
+
 def _check_goals(scenario: PlanarScenario) -> None:
+    goals = final_goals(scenario)
     for i, agent in enumerate(scenario.agents):
-        if agent.goal is None:
+        goal = goals[i]
+        if goal is None:
             continue
-        goal_xy = np.array(agent.goal[:2])
+        goal_xy = goal[:2]
         for j, obstacle in enumerate(scenario.obstacles):
             # A goal on the boundary is the papers' own case (§A.8); strictly inside is not.
             if obstacle.clearance(goal_xy) < -1e-12:
-                raise ScenarioError(
-                    f"agents[{i}].goal = {list(agent.goal)!r} ({agent.name}) lies inside "
-                    f"obstacles[{j}] (center {obstacle.center.tolist()}, radius "
+                where = (
+                    f"agents[{i}].goal = {list(agent.goal or ())!r} ({agent.name}) lies"
+                    if agent.follow is None
+                    else f"agents[{i}] ({agent.name}): its goal once its leader is at its own, "
+                    f"{np.round(goal, 6).tolist()}, lies"
+                )
+                message = (
+                    f"{where} inside obstacles[{j}] (center {obstacle.center.tolist()}, radius "
                     f"{obstacle.radius:g}) by {-obstacle.clearance(goal_xy):.3g} m"
                 )
+                if agent.follow is None:
+                    raise ScenarioError(message)
+                # a follower's goal moves with its leader: legal, but it never gets there
+                warnings.warn(f"{message}: it cannot reach it", DualnavWarning, stacklevel=4)
         if scenario.law == "dynamic":
             radius_w = scenario.law_params().workspace_radius
             if float(np.linalg.norm(goal_xy)) >= radius_w:
                 raise ScenarioError(
-                    f"agents[{i}].goal = {list(agent.goal)!r} ({agent.name}) lies outside the "
-                    f"workspace of radius {radius_w:g} m"
+                    f"agents[{i}].goal = {list(agent.goal or ())!r} ({agent.name}) lies outside "
+                    f"the workspace of radius {radius_w:g} m"
+                )
+    if scenario.law == "fingers":
+        return  # fingers keep no distance to one another unless a spacing says so (§B.6)
+    agents = scenario.agents
+    for i in range(len(agents)):
+        for j in range(i + 1, len(agents)):
+            gi, gj = goals[i], goals[j]
+            if gi is None or gj is None:
+                continue
+            distance = float(np.linalg.norm(gi[:2] - gj[:2]))
+            reach = agents[i].radius + agents[j].radius
+            if distance <= reach:
+                following = agents[i].follow is not None or agents[j].follow is not None
+                warnings.warn(
+                    f"the goals of agents {agents[i].name!r} and {agents[j].name!r}"
+                    + (" (once the leaders are at theirs)" if following else "")
+                    + f" are {distance:.3g} m apart, not more than the sum of their radii "
+                    f"{reach:g} m: they cannot both reach them",
+                    DualnavWarning,
+                    stacklevel=4,
                 )
 
 

@@ -26,6 +26,7 @@ Every run returns what it gathered so far, also when it stopped early (collision
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -34,9 +35,14 @@ from typing import Any
 import numpy as np
 
 from dualnav.control.planar_records import MinimaTracker, PlanarResult, Recorder, output_times
-from dualnav.control.planar_scenario import PlanarScenario
+from dualnav.control.planar_scenario import (
+    MAX_OUTPUT_ROWS,
+    PlanarScenario,
+    load_planar_scenario,
+)
+from dualnav.control.schema import check_duration
 from dualnav.control.velocity_hold import hold_velocity
-from dualnav.errors import ConstraintViolation
+from dualnav.errors import ConstraintViolation, InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
 ProgressCallback = Callable[[float, float], None]
@@ -62,18 +68,32 @@ MAX_CONTROL_PERIOD = 2e-3
 
 
 def simulate_planar(
-    scenario: PlanarScenario,
+    scenario: PlanarScenario | str | os.PathLike[str],
     progress: ProgressCallback | None = None,
     duration: float | None = None,
 ) -> PlanarResult:
     """Run ``scenario`` and return its samples; Ctrl-C stops early with what was gathered.
 
     Args:
-        scenario: a validated planar scenario.
+        scenario: a validated planar scenario (or a file or built-in name, loaded with
+            :func:`~dualnav.control.load_planar_scenario`).
         progress: called as ``progress(t, duration)`` about every 0.5 s of wall time.
         duration: override of the scenario's duration [s].
     """
-    run = _LAW_RUNNERS[scenario.law](scenario, duration or scenario.duration, progress)
+    if isinstance(scenario, (str, os.PathLike)):
+        scenario = load_planar_scenario(os.fspath(scenario))
+    if not isinstance(scenario, PlanarScenario):
+        raise InvalidParameter(
+            f"simulate_planar: scenario is a {type(scenario).__name__}: expected a "
+            "PlanarScenario (from load_planar_scenario), a scenario file or a built-in name"
+        )
+    length = check_duration(duration, scenario.duration, "simulate_planar")
+    if length / scenario.dt > MAX_OUTPUT_ROWS:
+        raise InvalidParameter(
+            f"simulate_planar: duration = {length:g} s at dt = {scenario.dt:g} s is "
+            f"{length / scenario.dt:.3g} output rows: expected at most {MAX_OUTPUT_ROWS:g}"
+        )
+    run = _LAW_RUNNERS[scenario.law](scenario, length, progress)
     return run.execute()
 
 
@@ -365,14 +385,14 @@ class _DynamicRun(_Run):
         omega = np.array([c.omega for c in controls])
         v_inf = np.where(a > 0, b / np.where(a > 0, a, 1.0), 0.0)
         speed_bound = float(np.max(np.maximum(np.abs(v), np.abs(v_inf)) + np.abs(b) * period))
-        n_sub = max(
-            1,
-            math.ceil(speed_bound * period / self.max_disp),
-            math.ceil(float(np.max(np.abs(omega))) * period / 0.01),
+        sub_steps = max(
+            speed_bound * period / self.max_disp,
+            float(np.max(np.abs(omega))) * period / 0.01,
         )
-        if n_sub > MAX_STEPS_PER_SAMPLE:
+        if not sub_steps <= MAX_STEPS_PER_SAMPLE:  # also inf and NaN: no ceil of those
             self._diverged(t, states, np.column_stack([v, omega]))
             return states
+        n_sub = max(1, math.ceil(sub_steps))
         tau = period / n_sub
         x = states.copy()
         for _ in range(n_sub):

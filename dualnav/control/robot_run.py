@@ -9,6 +9,7 @@ run shows what the controller does, not a plant model. Outputs (SCENARIOS.md §2
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,7 +20,13 @@ import numpy as np
 
 from dualnav.control.controller import Controller, Tick
 from dualnav.control.planar_outputs import output_dir, run_label, write_metrics
-from dualnav.control.robot_scenario import RobotScenario, load_robot_scenario, robot_reference
+from dualnav.control.robot_scenario import (
+    MAX_TICKS,
+    RobotScenario,
+    load_robot_scenario,
+    robot_reference,
+)
+from dualnav.control.schema import check_duration
 from dualnav.errors import InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
@@ -64,9 +71,19 @@ def simulate_robot(
             "expected a RobotScenario (from load_robot_scenario); note the order: "
             "Controller(robot, scenario) but simulate_robot(scenario, robot)"
         )
-    robot = robot if robot is not None else load_robot_for(scenario)
+    if robot is None:
+        robot = load_robot_for(scenario)
+    elif isinstance(robot, (str, os.PathLike)):  # a bundled name or a description file
+        from dualnav.robot_models import load_robot
+
+        robot = load_robot(os.fspath(robot))
+    duration = check_duration(duration, scenario.duration, "simulate_robot")
+    if duration / scenario.dt > MAX_TICKS:
+        raise InvalidParameter(
+            f"simulate_robot: duration = {duration:g} s at dt = {scenario.dt:g} s is "
+            f"{duration / scenario.dt:.3g} ticks: expected at most {MAX_TICKS:g}"
+        )
     controller = Controller(robot, scenario)
-    duration = duration if duration is not None else scenario.duration
     n_ticks = int(math.floor(duration / scenario.dt + 1e-9))
     ticks: list[Tick] = []
     q = controller.q0
@@ -85,6 +102,8 @@ def simulate_robot(
                 last = now
                 progress(n * scenario.dt, duration)
     except KeyboardInterrupt:
+        if not ticks:  # nothing to report: the caller sees the interruption itself
+            raise
         status, message = "interrupted", "interrupted (Ctrl-C or SIGTERM)"
     times = scenario.dt * np.arange(len(ticks))
     return RobotRun(
@@ -231,6 +250,14 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
         note = (
             f"a law could not be evaluated at {len(held)} ticks (its agent held), first at "
             f"t = {run.times[k]:.6g} s: {ticks[k].reason}"
+        )
+        message = f"{message}; {note}" if message else note
+    zero = [k for k, t in enumerate(ticks) if t.status == "zero"]
+    if zero:
+        k = zero[0]
+        note = (
+            f"the QP had no solution at {len(zero)} of {len(ticks)} ticks (the robot held "
+            f"still), first at t = {run.times[k]:.6g} s: {ticks[k].reason}"
         )
         message = f"{message}; {note}" if message else note
     return {

@@ -51,6 +51,7 @@ A sector in a scenario overrides the description's default sector of that finger
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,11 +66,13 @@ from dualnav.control.planar_scenario import (
     _parse_params,
     _parse_sector,
 )
-from dualnav.control.schema import Table, parse_toml
-from dualnav.errors import ScenarioError
+from dualnav.control.schema import Table, describe, parse_toml, read_text_file
+from dualnav.errors import InvalidParameter, ScenarioError
 from dualnav.navigation.obstacles import CircleObstacle
 
 HAND_LAWS = ("nonholonomic", "dynamic")
+#: Most control ticks of a robot run (``duration / dt``).
+MAX_TICKS = 1e7
 QP_DEFAULTS: dict[str, float] = {
     "posture_weight": 1e-6,
     "damping": 1e-6,
@@ -152,6 +155,12 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
     is one; else the working folder) and stored absolute; one that is neither a bundled
     name nor an existing file is a ScenarioError here, not later when the robot loads.
     """
+    if not isinstance(source, (str, os.PathLike)) or not isinstance(text, (str, type(None))):
+        raise InvalidParameter(
+            f"load_robot_scenario(source, text=None): source = {describe(source)}, text of "
+            f"type {type(text).__name__}: expected a file path or built-in name, and None or "
+            "the TOML text as a str"
+        )
     base = Path(source).parent if Path(source).is_file() else Path(".")
     if text is None and not Path(source).is_file():
         from dualnav.control.builtin import builtin_names, builtin_text
@@ -160,12 +169,7 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
             text = builtin_text("robot", str(source))
     if text is None:
         path = Path(source)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ScenarioError(f"{path}: no such file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{path}: cannot read the file ({exc})") from exc
+        text = read_text_file(path)
         base = path.parent
     root = Table(parse_toml(text, str(source)), "")
     name = root.string("name", "robot-scenario")
@@ -174,8 +178,10 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
     dt = root.number("dt", exclusive_minimum=0.0, unit="s")
     if dt > duration:
         raise ScenarioError(f"dt = {dt!r}: expected a value <= duration = {duration!r} [s]")
-    if duration / dt > 1e7:
-        raise ScenarioError(f"dt = {dt!r}: duration / dt = {duration / dt:.3g} ticks; at most 1e7")
+    if duration / dt > MAX_TICKS:
+        raise ScenarioError(
+            f"dt = {dt!r}: duration / dt = {duration / dt:.3g} ticks; at most {MAX_TICKS:g}"
+        )
     solver = root.string("solver", DEFAULT_SOLVER)
     _check_solver(solver)
     arms = root.table("arms", {})

@@ -13,7 +13,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from dualnav.errors import ScenarioError
+from dualnav.errors import InvalidParameter, ScenarioError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -21,18 +21,33 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 _MISSING = object()
+#: Largest scenario file read [bytes]: the built-ins are about 2 kB.
+MAX_FILE_BYTES = 16 * 2**20
+#: Largest magnitude of a number in a scenario file: beyond it the laws' squares and step
+#: counts overflow (a length of 1e300 squared is inf), and nothing physical needs it.
+MAX_MAGNITUDE = 1e12
 
 
-def read_toml(path: Path | str) -> dict[str, Any]:
-    """Parse a TOML file; a missing file or a syntax error becomes a :class:`ScenarioError`."""
+def read_text_file(path: Path | str) -> str:
+    """The UTF-8 text of a scenario file, or a one-line :class:`ScenarioError` saying why not.
+
+    Only regular files up to :data:`MAX_FILE_BYTES` are read (``/dev/zero`` or a FIFO
+    would never end).
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
+        if not path.exists():
+            raise ScenarioError(f"{path}: no such file")
+        if not path.is_file():
+            raise ScenarioError(f"{path}: not a regular file: expected a TOML scenario file")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(
+                f"{path}: {size} bytes: expected a scenario file of at most {MAX_FILE_BYTES} bytes"
+            )
+        return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read the file ({exc})") from exc
-    return parse_toml(text, str(path))
 
 
 def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
@@ -162,6 +177,11 @@ def check_number(
     number = float(value)
     if not math.isfinite(number):
         raise ScenarioError(f"{where} = {describe(value)}: expected a finite number{suffix}")
+    if abs(number) > MAX_MAGNITUDE:
+        raise ScenarioError(
+            f"{where} = {describe(value)}: expected a number of magnitude <= "
+            f"{MAX_MAGNITUDE:g}{suffix}"
+        )
     if minimum is not None and number < minimum:
         raise ScenarioError(
             f"{where} = {describe(value)}: expected a number >= {minimum:g}{suffix}"
@@ -190,3 +210,24 @@ def check_vector(value: Any, where: str, length: int, unit: str = "") -> list[fl
             f"{where} = {describe(value)}: expected {length} numbers, got {len(value)}"
         )
     return [check_number(v, f"{where}[{i}]", unit=unit) for i, v in enumerate(value)]
+
+
+def check_duration(duration: Any, scenario_duration: float, call: str) -> float:
+    """The duration [s] of a run: ``duration`` (an override) if given, else the scenario's.
+
+    Raises:
+        InvalidParameter: ``duration`` is not a finite number > 0 of at most
+            :data:`MAX_MAGNITUDE` [s].
+    """
+    if duration is None:
+        return scenario_duration
+    if (
+        isinstance(duration, bool)
+        or not isinstance(duration, (int, float))
+        or not (math.isfinite(duration) and 0.0 < duration <= MAX_MAGNITUDE)
+    ):
+        raise InvalidParameter(
+            f"{call}: duration = {describe(duration)}: expected None (the scenario's) or a "
+            f"finite number > 0 [s]"
+        )
+    return float(duration)

@@ -239,6 +239,8 @@ class RobotDescription:
         work_plane: the default work plane.
         srdf: optional SRDF path (reference postures).
         reference_posture: optional SRDF posture name used for ``neutral``.
+        independent_mimic_joints: the URDF's mimic joints are meant to move independently
+            (they do in any case; without it loading them draws a ``DualnavWarning``).
     """
 
     name: str
@@ -249,6 +251,7 @@ class RobotDescription:
     work_plane: WorkPlane = field(default_factory=WorkPlane)
     srdf: Path | None = None
     reference_posture: str | None = None
+    independent_mimic_joints: bool = False
 
     def hand(self, name: str) -> HandDescription:
         """The hand called ``name``; lists the hands that exist if there is none."""

@@ -15,6 +15,9 @@ ending in ``_deg`` are degrees). Vectors are lists of three numbers.
                                         #   the share/ directory of example-robot-data
     srdf = "srdf/my_robot.srdf"         # optional: collision pairs and reference postures
     reference_posture = "default"       # optional (needs srdf): start from this posture
+    independent_mimic_joints = false    # optional: true says that the URDF's mimic joints
+                                        #   may move independently (they do: Pinocchio and
+                                        #   dualnav keep no mimic relation); false warns
 
     [[hands]]
     name = "left"                       # unique
@@ -54,6 +57,7 @@ what was expected.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -73,12 +77,22 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+#: Largest magnitude of a number in a description [m, deg, rad]: beyond it squares overflow.
+MAX_MAGNITUDE = 1e12
+
 EXAMPLE_ROBOT_DATA = "@example-robot-data"
 """The ``package_dirs`` entry that stands for example-robot-data's ``share/`` directory."""
 
 _TOP = (
     {"name", "urdf", "hands"},
-    {"package_dirs", "srdf", "reference_posture", "neutral", "work_plane"},
+    {
+        "package_dirs",
+        "srdf",
+        "reference_posture",
+        "neutral",
+        "work_plane",
+        "independent_mimic_joints",
+    },
 )
 _HAND = (
     {"name", "frame", "arm_joints", "heading_axis", "finger_plane_x", "finger_plane_y"},
@@ -132,6 +146,8 @@ class _Reader:
     def number(self, value: Any, where: str) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(where, value, "a number")
+        if not (math.isfinite(value) and abs(value) <= MAX_MAGNITUDE):
+            raise self.fail(where, value, f"a finite number of magnitude <= {MAX_MAGNITUDE:g}")
         return float(value)
 
     def vector(self, value: Any, where: str) -> tuple[float, float, float]:
@@ -141,6 +157,10 @@ class _Reader:
             or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
         ):
             raise self.fail(where, value, "a list of 3 numbers")
+        if not all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in value):
+            raise self.fail(
+                where, value, f"a list of 3 finite numbers of magnitude <= {MAX_MAGNITUDE:g}"
+            )
         return (float(value[0]), float(value[1]), float(value[2]))
 
     def build(self, where: str, factory: Any, **kwargs: Any) -> Any:
@@ -302,6 +322,9 @@ def parse_description(data: Mapping[str, Any], base: Path, source: str) -> Robot
     if not isinstance(neutral, Mapping):
         raise reader.fail("neutral", neutral, "a table of joint = value")
     plane = reader.table(top.get("work_plane", {}), "work_plane", _PLANE)
+    independent_mimic = top.get("independent_mimic_joints", False)
+    if not isinstance(independent_mimic, bool):
+        raise reader.fail("independent_mimic_joints", independent_mimic, "true or false")
     return RobotDescription(
         name=reader.string(top["name"], "name"),
         urdf=urdf,
@@ -315,6 +338,7 @@ def parse_description(data: Mapping[str, Any], base: Path, source: str) -> Robot
         ),
         srdf=srdf,
         reference_posture=posture,
+        independent_mimic_joints=independent_mimic,
     )
 
 

@@ -10,14 +10,17 @@ work plane, and each fingertip lies inside its default sector (§B.3, §D.4).
 
 from __future__ import annotations
 
+import difflib
 import functools
 import math
+import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from dualnav.errors import FrameNotFound, RobotDescriptionError, format_names
+from dualnav.errors import DualnavWarning, FrameNotFound, RobotDescriptionError, format_names
 from dualnav.robot_models.description import (
     FingerDescription,
     HandDescription,
@@ -51,13 +54,18 @@ def resolve_robot(name_or_path: str | Path) -> Path:
     Raises:
         RobotDescriptionError: neither a bundled name nor an existing file.
     """
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise RobotDescriptionError(
+            f"robot = {name_or_path!r}: expected a bundled robot name ({', '.join(BUNDLED)}) "
+            "or the path of a robot description file"
+        )
     if isinstance(name_or_path, str) and name_or_path in BUNDLED:
         return BUNDLED[name_or_path].resolve()
     path = Path(name_or_path).expanduser()
     if not path.is_file():
         raise RobotDescriptionError(
-            f"robot {str(name_or_path)!r}: not a bundled robot ({', '.join(BUNDLED)}) "
-            "and not a robot description file"
+            f"robot {str(name_or_path)!r}{_suggest(str(name_or_path), list(BUNDLED))}: not a "
+            f"bundled robot ({', '.join(BUNDLED)}) and not a robot description file"
         )
     return path.resolve()
 
@@ -80,19 +88,40 @@ def _load_cached(path: Path) -> Robot:
     return build_robot(read_description(path), str(path))
 
 
+def _suggest(name: str, names: list[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the names closest to ``name``, or ``""``."""
+    close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+
+
 def _frame_not_found(model: pin.Model, source: str, where: str, name: str) -> FrameNotFound:
-    names = [frame.name for frame in model.frames][1:]
+    """The error for a missing frame: the closest names, then every frame, links first.
+
+    The frames Pinocchio makes for the joints come last: a long list cut at its limit then
+    still shows the links and the description's own frames, where hand and tip frames are.
+    """
+    frames = list(model.frames)[1:]
+    joints = pin.FrameType.JOINT
+    names = [f.name for f in frames if f.type != joints] + [
+        f.name for f in frames if f.type == joints
+    ]
     return FrameNotFound(
-        f"{source}: {where} = {name!r}: no such frame in the model; its frames are: "
-        + format_names(names)
+        f"{source}: {where} = {name!r}: no such frame in the model{_suggest(name, names)}; "
+        "its frames are: " + format_names(names)
     )
 
 
 def _joint(model: pin.Model, source: str, where: str, name: str) -> int:
     if not model.existJointName(name):
+        if model.existFrame(name, pin.FrameType.FIXED_JOINT):
+            raise RobotDescriptionError(
+                f"{source}: {where} = {name!r} is a fixed joint in the URDF: expected a "
+                "movable (revolute or prismatic) joint"
+            )
+        names = list(model.names)[1:]
         raise FrameNotFound(
-            f"{source}: {where} = {name!r}: no such joint in the model; its joints are: "
-            + format_names(list(model.names)[1:])
+            f"{source}: {where} = {name!r}: no such joint in the model"
+            f"{_suggest(name, names)}; its movable joints are: " + format_names(names)
         )
     return int(model.getJointId(name))
 
@@ -185,6 +214,18 @@ def _check_finger(
             )
         ids.append(joint)
     _check_chain_order(model, source, f"{where}.joints", ids, "base to tip")
+    between = [j for j in model.supports[tip_joint] if j not in hand_support]
+    missing = [str(model.names[j]) for j in between if j not in ids]
+    if missing:
+        # the QP moves every joint of the model; only the start's pre-shaping (and the
+        # viewer) go by this list, so a shorter list is legal but rarely meant
+        warnings.warn(
+            f"{source}: {where}.joints = {list(finger.joints)} leaves out the joints "
+            f"{missing} between the hand and the fingertip {finger.tip_frame!r}: the QP "
+            "moves them, the start's pre-shaping of this finger does not",
+            DualnavWarning,
+            stacklevel=2,
+        )
 
 
 def _check_chain_order(model: pin.Model, source: str, key: str, ids: list[int], order: str) -> None:
@@ -267,6 +308,60 @@ def _check_neutral_states(
                 )
 
 
+#: Below this fraction of a fingertip's motion in its finger plane (planar fingers), at the
+#: neutral configuration, the finger plane is reported as probably wrong.
+MIN_IN_PLANE_FRACTION = 0.1
+
+
+def _check_finger_mobility(
+    model: pin.Model, description: RobotDescription, q: np.ndarray, source: str
+) -> None:
+    """Warn about a planar finger whose joints cannot move its tip in its finger plane.
+
+    Law (12) asks for velocities in the finger plane (§D.2); joints that move the tip only
+    along the plane's normal leave the finger where it is (a ``finger_plane_x`` / ``_y``
+    that is not the plane the finger flexes in).
+    """
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    for i, hand in enumerate(description.hands):
+        if hand.finger_model != "planar":
+            continue
+        hand_id = model.getFrameId(hand.frame)
+        rotation = data.oMf[hand_id].rotation
+        hand_support = set(model.supports[model.frames[hand_id].parentJoint])
+        plane = np.array([hand.finger_plane_x, hand.finger_plane_y])
+        for j, finger in enumerate(hand.fingers):
+            tip_id = model.getFrameId(finger.tip_frame)
+            tip_joint = model.frames[tip_id].parentJoint
+            columns = [
+                model.joints[k].idx_v for k in model.supports[tip_joint] if k not in hand_support
+            ]
+            jacobian = pin.getFrameJacobian(
+                model, data, tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+            relative = rotation.T @ jacobian[:3, columns]  # finger joints: the hand is still
+            total = float(np.linalg.norm(relative))
+            in_plane = float(np.linalg.norm(plane @ relative))
+            if total == 0.0 or in_plane < MIN_IN_PLANE_FRACTION * total:
+                warnings.warn(
+                    f"{source}: hands[{i}].fingers[{j}] ({hand.name}.{finger.name}): at the "
+                    f"neutral configuration its joints move the tip {finger.tip_frame!r} "
+                    + (
+                        "not at all"
+                        if total == 0.0
+                        else f"{in_plane / total:.1%} in the finger plane (finger_plane_x = "
+                        f"{hand.finger_plane_x.tolist()}, finger_plane_y = "
+                        f"{hand.finger_plane_y.tolist()}), the rest along its normal"
+                    )
+                    + ": law (12) acts in that plane, so the finger will barely move; "
+                    "expected the plane the finger flexes in",
+                    DualnavWarning,
+                    stacklevel=2,
+                )
+
+
 def build_robot(description: RobotDescription, source: str = "") -> Robot:
     """Load ``description``'s URDF and check the description against it (no caching).
 
@@ -275,13 +370,31 @@ def build_robot(description: RobotDescription, source: str = "") -> Robot:
         source: name used in error messages (default: the description's name).
     """
     source = source or description.name
-    model, collision_model, visual_model = build_models(
+    model, collision_model, visual_model, mimics = build_models(
         description.urdf, description.package_dirs, source
     )
+    if mimics and not description.independent_mimic_joints:
+        pairs = ", ".join(f"{joint} (mimics {of})" for joint, of in mimics)
+        warnings.warn(
+            f"{source}: the URDF's mimic joints {pairs} are independent joints for dualnav "
+            "(as for Pinocchio): the QP moves each within its own limits and keeps no "
+            "relation between them; set independent_mimic_joints = true in the description "
+            "to say that this is meant",
+            DualnavWarning,
+            stacklevel=2,
+        )
     if description.srdf is not None:
         apply_srdf(model, collision_model, description.srdf, source)
+    frames: dict[str, int] = {}
     for i, hand in enumerate(description.hands):
+        if hand.frame in frames:
+            raise RobotDescriptionError(
+                f"{source}: hands[{i}].frame = {hand.frame!r} is also hands[{frames[hand.frame]}]"
+                "'s frame: expected one frame per hand"
+            )
+        frames[hand.frame] = i
         _check_hand(model, source, f"hands[{i}]", hand)
     q = _neutral(model, description, source)
     _check_neutral_states(model, description, q, source)
+    _check_finger_mobility(model, description, q, source)
     return Robot(model, collision_model, visual_model, description, q)

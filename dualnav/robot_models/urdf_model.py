@@ -41,13 +41,36 @@ def _float_attribute(element: ElementTree.Element, key: str) -> float | None:
         return float("nan")
 
 
-def check_urdf_joints(urdf: Path, source: str) -> None:
+_XACRO_NAMESPACE = "{http://www.ros.org/wiki/xacro}"
+
+
+def _check_not_xacro(root: ElementTree.Element, urdf: Path, source: str) -> None:
+    """Refuse a xacro file: its macros and ``${...}`` would reach Pinocchio unexpanded."""
+    for element in root.iter():
+        values = [element.text or "", *element.attrib.values()]
+        if element.tag.startswith(_XACRO_NAMESPACE) or any("${" in v for v in values):
+            what = (
+                f"<xacro:{element.tag.removeprefix(_XACRO_NAMESPACE)}>"
+                if element.tag.startswith(_XACRO_NAMESPACE)
+                else next(v for v in values if "${" in v)
+            )
+            raise RobotDescriptionError(
+                f"{source}: URDF {urdf}: {what!r} is xacro, not URDF: expected a plain URDF; "
+                f"expand it first (xacro {urdf.name} > {urdf.stem}_expanded.urdf)"
+            )
+
+
+def check_urdf_joints(urdf: Path, source: str) -> list[tuple[str, str]]:
     """Check that ``urdf`` is well-formed XML and every movable joint has usable limits.
 
+    Returns:
+        The mimic joints, ``(joint, the joint it mimics)``: Pinocchio loads them as
+        independent joints, and so does dualnav.
+
     Raises:
-        RobotDescriptionError: malformed XML, a floating/planar/continuous joint, or a
-            revolute/prismatic joint without finite limits ``lower < upper`` or with a
-            velocity limit ``<= 0``; the message names the joint.
+        RobotDescriptionError: malformed XML, a xacro file, a floating/planar/continuous
+            joint, or a revolute/prismatic joint without finite limits ``lower < upper`` or
+            with a velocity limit ``<= 0``; the message names the joint.
     """
     try:
         root = ElementTree.parse(urdf).getroot()
@@ -57,11 +80,16 @@ def check_urdf_joints(urdf: Path, source: str) -> None:
         raise RobotDescriptionError(
             f"{source}: malformed URDF {urdf}: root element <{root.tag}>, expected <robot>"
         )
+    _check_not_xacro(root, urdf, source)
+    mimics = []
     for joint in root.findall("joint"):  # <robot>'s own joints, not <transmission>'s
         name, kind = joint.get("name", "?"), joint.get("type", "?")
         where = f"{source}: URDF {urdf.name}: joint {name!r}"
         if kind == "fixed":
             continue
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            mimics.append((name, mimic.get("joint", "?")))
         if kind not in ("revolute", "prismatic"):
             raise RobotDescriptionError(
                 f"{where} has type {kind!r} without position limits: expected a revolute or "
@@ -86,6 +114,7 @@ def check_urdf_joints(urdf: Path, source: str) -> None:
             raise RobotDescriptionError(
                 f"{where}: velocity limit = {limit.get('velocity')!r}: expected a number > 0"
             )
+    return mimics
 
 
 def check_model_limits(model: pin.Model, source: str) -> None:
@@ -129,14 +158,16 @@ def _capture_stderr(call: Callable[[], T]) -> tuple[T | None, str, Exception | N
 
 def build_models(
     urdf: Path, package_dirs: tuple[Path, ...], source: str
-) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel, list[tuple[str, str]]]:
     """Parse ``urdf`` (fixed base) into kinematic, collision and visual models.
+
+    The fourth element lists the mimic joints (:func:`check_urdf_joints`).
 
     Raises:
         RobotDescriptionError: the URDF cannot be loaded; the message says why (urdfdom's
             reason, a missing mesh, a joint without limits ...).
     """
-    check_urdf_joints(urdf, source)
+    mimics = check_urdf_joints(urdf, source)
     dirs = [str(d) for d in package_dirs] or [str(urdf.parent)]
     result, log, failure = _capture_stderr(
         lambda: pin.buildModelsFromUrdf(str(urdf), package_dirs=dirs)
@@ -151,7 +182,7 @@ def build_models(
         ) from failure
     model, collision_model, visual_model = result
     check_model_limits(model, source)
-    return model, collision_model, visual_model
+    return model, collision_model, visual_model, mimics
 
 
 def apply_srdf(
