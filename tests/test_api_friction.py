@@ -78,5 +78,8 @@ def test_a_robot_path_is_relative_to_the_scenario_file_and_a_typo_fails_at_load(
     scenario = load_robot_scenario("experiment/scenario.toml")
     assert scenario.robot == str((folder / source.name).resolve())
     assert load_robot(scenario.robot).model.nq == 26
-    with pytest.raises(ScenarioError, match=r"robot = 'dualnav-bimanul': not a bundled robot"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"robot = 'dualnav-bimanul' \(did you mean 'dualnav-bimanual'\?\): not a bundled",
+    ):
         load_robot_scenario("typo", text.replace(f'"{source.name}"', '"dualnav-bimanul"'))

@@ -106,7 +106,11 @@ BAD_SCENARIOS = [
     (
         "unknown-robot",
         _replace(GRASP, '"dualnav-bimanual"', '"dualnav-bimanul"'),
-        ["dualnav-bimanul", "not a bundled robot", "dualnav-bimanual, alex_psyonic_hands"],
+        [
+            "dualnav-bimanul' (did you mean 'dualnav-bimanual'?)",
+            "not a bundled robot",
+            "dualnav-bimanual, alex_psyonic_hands",
+        ],
     ),
     (
         "missing-robot-file",
@@ -136,7 +140,10 @@ BAD_SCENARIOS = [
     (
         "finger-goal-4-numbers",
         _replace(GRASP, INDEX, "left.index = { goal = [0.05, 0.0, 0.0, 0.0] }"),
-        ["fingers.left.index.goal = [0.05, 0.0, 0.0, 0.0]", "expected 2 numbers, got 4"],
+        [
+            "fingers.left.index.goal = [0.05, 0.0, 0.0, 0.0]",
+            "expected 2 numbers (a planar finger) or 3 (a 3-D finger) [m], got 4",
+        ],
     ),
     (
         "finger-goal-3d-on-planar",
@@ -533,6 +540,18 @@ BAD_DESCRIPTIONS = [
         _replace(TINY_TOML, '"left_shoulder", "left_elbow"', '"left_shoulder", "left_elbw"'),
         tiny_urdf(),
         ["arm_joints[1] = 'left_elbw': no such joint", "(did you mean 'left_elbow'"],
+    ),
+    (
+        "one-tip-frame-for-two-fingers",
+        TINY_TOML.replace(
+            'tip_parent = "right_finger"',
+            'tip_frame = "left_index_tip"\ntip_parent = "right_finger"',
+        ),
+        tiny_urdf(),
+        [
+            "hands[1].fingers[0].tip_frame = 'left_index_tip' is also hands[0].fingers[0]'s",
+            "expected one fingertip frame per finger",
+        ],
     ),
     (
         "one-frame-for-two-hands",

@@ -2,12 +2,17 @@ r"""Closed-loop simulation of the planar laws (SCENARIOS.md §1, ``dualnav simul
 
 Integration methods, chosen per law:
 
-* **§A nonholonomic and §B fingers (stateless laws): explicit Euler with a displacement
-  limit.** Each step recomputes every agent's control at the current state and takes
-  ``h = min(time to the next output sample, d_max/|v|, rot_max/|omega|)``, the method of
-  EQUATIONS.md §V-A (<= 1 mm, <= 0.01 rad). Law (7) switches sign on the surface S = 0 and
-  between the two branches of (7b); the displacement limit bounds each chattering step, so
-  a sliding motion costs steps of bounded size and never blows up. A step whose end state
+* **§A nonholonomic and §B fingers (stateless laws): steps with a displacement limit;
+  explicit Euler for §A, Heun's method for §B.** Each step recomputes every agent's control
+  at the current state and takes
+  ``h = min(time to the next output sample, d_max/|v|, rot_max/|omega|, 2 h_previous)``,
+  the method of EQUATIONS.md §V-A (<= 1 mm, <= 0.01 rad). Law (7) switches sign on the
+  surface S = 0 and between the two branches of (7b); the displacement limit bounds each
+  chattering step, so a sliding motion costs steps of bounded size and never blows up. The
+  factor 2 on the last accepted step lets a step grow back over a few steps after a
+  halving; in a chattering run the path depends on the step sequence, so this rule is part
+  of the method. Law (12) is smooth (Heun: second order; a step whose predictor reverses a
+  finger's velocity is halved, see :meth:`_FingerRun.accept`). A step whose end state
   leaves the free space (a factor of the navigation function <= 0) is rejected and halved:
   the simulated agents never cross an obstacle or a finger constraint. The step ends
   exactly on every output time, where the logged control is the law at the logged state.

@@ -51,6 +51,7 @@ A sector in a scenario overrides the description's default sector of that finger
 
 from __future__ import annotations
 
+import difflib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,9 +142,11 @@ def robot_reference(robot: str, base: Path) -> str:
     path = Path(robot).expanduser()
     path = path if path.is_absolute() else base / path
     if not path.is_file():
+        close = difflib.get_close_matches(robot, list_robots(), n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ScenarioError(
-            f"robot = {robot!r}: not a bundled robot ({', '.join(list_robots())}) and no "
-            f"description file at {path.resolve()}"
+            f"robot = {robot!r}{hint}: not a bundled robot ({', '.join(list_robots())}) and "
+            f"no description file at {path.resolve()}"
         )
     return str(path.resolve())
 
@@ -367,7 +370,13 @@ def _parse_fingers(table: Table) -> tuple[dict[str, Any], dict[str, dict[str, Fi
             finger = hand.table(finger_name)
             finger.finish(("goal", "sector"))
             goal_raw = finger.raw("goal")
-            length = len(goal_raw) if isinstance(goal_raw, list) and len(goal_raw) in (2, 3) else 2
+            if isinstance(goal_raw, list) and len(goal_raw) not in (2, 3):
+                # the robot, and so the finger model, is not known here
+                raise ScenarioError(
+                    f"{finger.key_path('goal')} = {describe(goal_raw)}: expected 2 numbers "
+                    f"(a planar finger) or 3 (a 3-D finger) [m], got {len(goal_raw)}"
+                )
+            length = len(goal_raw) if isinstance(goal_raw, list) else 2
             goal = tuple(finger.vector("goal", length, unit="m"))
             sector = _parse_sector(finger.table("sector")) if finger.has("sector") else None
             fingers[hand_name][finger_name] = FingerGoal(goal, sector)

@@ -125,7 +125,7 @@ class Table:
             choices = list(choices)
             if value not in choices:
                 raise ScenarioError(
-                    f"{self.key_path(key)} = {value!r}: expected one of "
+                    f"{self.key_path(key)} = {describe(value)}: expected one of "
                     + ", ".join(repr(c) for c in choices)
                 )
         return value

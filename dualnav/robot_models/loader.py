@@ -385,6 +385,16 @@ def build_robot(description: RobotDescription, source: str = "") -> Robot:
         )
     if description.srdf is not None:
         apply_srdf(model, collision_model, description.srdf, source)
+    tips: dict[str, str] = {}
+    for i, hand in enumerate(description.hands):
+        for j, finger in enumerate(hand.fingers):
+            where = f"hands[{i}].fingers[{j}]"
+            if finger.tip_frame in tips:
+                raise RobotDescriptionError(
+                    f"{source}: {where}.tip_frame = {finger.tip_frame!r} is also "
+                    f"{tips[finger.tip_frame]}'s: expected one fingertip frame per finger"
+                )
+            tips[finger.tip_frame] = where
     frames: dict[str, int] = {}
     for i, hand in enumerate(description.hands):
         if hand.frame in frames:
