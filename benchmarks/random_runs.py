@@ -78,7 +78,11 @@ def random_start(robot: Any, rng: np.random.Generator) -> np.ndarray:
         for name in hand.arm_joints:
             arms[model.joints[model.getJointId(name)].idx_q] = True
     if rng.random() < 0.3:
-        q[arms] = rng.uniform(lower[arms], upper[arms])
+        # uniform in the limits; within pi of the neutral for a continuous (unbounded) joint
+        bounded = (np.abs(lower) < 1e10) & (np.abs(upper) < 1e10)
+        low = np.where(bounded, lower, q - np.pi)
+        high = np.where(bounded, upper, q + np.pi)
+        q[arms] = rng.uniform(low[arms], high[arms])
     else:
         q[arms] += rng.normal(0.0, 0.3, size=int(arms.sum()))
     q[~arms] += rng.normal(0.0, 0.1, size=int((~arms).sum()))

@@ -580,13 +580,10 @@ BAD_DESCRIPTIONS = [
         ["'${L} 0 0' is xacro, not URDF"],
     ),
     (
-        "continuous-joint",
+        "continuous-joint-without-velocity",
         TINY_TOML,
-        tiny_urdf(elbow="continuous"),
-        [
-            "joint 'left_elbow' has type 'continuous' without position limits",
-            "revolute or prismatic",
-        ],
+        tiny_urdf(elbow="continuous", elbow_limit='<limit effort="5"/>'),
+        ["joint 'left_elbow': velocity limit = None", "expected a number > 0"],
     ),
     (
         "joint-without-limit",
@@ -667,6 +664,64 @@ def write_tiny(folder: Path, toml: str = TINY_TOML, urdf: str | None = None) -> 
     path = folder / "scenario.toml"
     path.write_text(TINY_SCENARIO)
     return path
+
+
+def test_a_continuous_joint_is_an_unbounded_revolute_one(tmp_path, capsys):
+    from dualnav.robot_models import load_robot
+
+    # continuous elbows (a velocity limit, no position limits), one with a relative mesh
+    facets = [((0, 0, 0), (1, 0, 0), (0, 1, 0)), ((0, 0, 0), (0, 1, 0), (0, 0, 1))]
+    mesh = (
+        "solid part\n"
+        + "".join(
+            "facet normal 0 0 0\nouter loop\n"
+            + "".join(f"vertex {0.01 * x} {0.01 * y} {0.01 * z}\n" for x, y, z in facet)
+            + "endloop\nendfacet\n"
+            for facet in facets
+        )
+        + "endsolid part\n"
+    )
+    urdf = tiny_urdf(elbow="continuous", elbow_limit='<limit velocity="2" effort="5"/>')
+    urdf = urdf.replace(
+        '<link name="left_upper"/>',
+        '<link name="left_upper"><visual><geometry><mesh filename="meshes/box.stl"/>'
+        "</geometry></visual></link>",
+    )
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "box.stl").write_text(mesh)
+    path = write_tiny(tmp_path, urdf=urdf)
+    robot = load_robot(tmp_path / "tiny.toml")
+    model = robot.model
+    elbow = model.joints[model.getJointId("left_elbow")]
+    assert (elbow.nq, elbow.nv) == (1, 1)  # one angle, not Pinocchio's (cos, sin)
+    assert (
+        model.lowerPositionLimit[elbow.idx_q]
+        < -1e300
+        < 1e300
+        < model.upperPositionLimit[elbow.idx_q]
+    )
+    assert model.velocityLimit[elbow.idx_v] == 2.0
+    meshes = [g.meshPath for g in robot.visual_model.geometryObjects]
+    assert meshes == [str((tmp_path / "meshes" / "box.stl").resolve())]
+    # the elbows turn beyond the +-2 rad of the revolute elbows of tiny_urdf(), at most at
+    # their velocity limit, and the run is clean
+    path.write_text(
+        TINY_SCENARIO.replace("duration = 0.02", "duration = 2.0").replace(
+            "dt = 0.01", "dt = 0.002"
+        )
+        + "\n[arms]\nleft = { goal = [0.2, 0.45, 2.0] }\n"
+        + "right = { goal = [0.2, -0.45, -2.0] }\n"
+    )
+    code, _, err = run_cli(
+        ["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["qp_failures"] == 0 and metrics["min_joint_limit_margin"] >= 0.0
+    rows = np.genfromtxt(tmp_path / "o" / "trajectory.csv", delimiter=",", names=True)
+    assert rows["left_elbow"].max() > 2.5 and rows["right_elbow"].min() < -2.5
+    speed = np.abs(np.diff(rows["left_elbow"])) / 0.002
+    assert speed.max() <= 2.0 + 1e-9
 
 
 def test_the_tiny_user_robot_runs(tmp_path, capsys):

@@ -437,7 +437,8 @@ def test_arm_joints_are_listed_once_each_from_base_to_hand(tmp_path, arm):
     [
         ("0", "revolute", "joint 'left_shoulder': velocity limit = '0': expected a number > 0"),
         ("-1", "revolute", "joint 'left_shoulder': velocity limit = '-1': expected a number > 0"),
-        ("2", "continuous", "joint 'left_elbow' has type 'continuous' without position limits"),
+        ("2", "floating", "joint 'left_elbow' has type 'floating': expected a revolute, "),
+        ("2", "planar", "joint 'left_elbow' has type 'planar': expected a revolute, "),
     ],
 )
 def test_joints_without_usable_limits_are_named(tmp_path, velocity, elbow_type, expected):

@@ -370,11 +370,11 @@ def build_robot(description: RobotDescription, source: str = "") -> Robot:
         source: name used in error messages (default: the description's name).
     """
     source = source or description.name
-    model, collision_model, visual_model, mimics = build_models(
+    model, collision_model, visual_model, joints = build_models(
         description.urdf, description.package_dirs, source
     )
-    if mimics and not description.independent_mimic_joints:
-        pairs = ", ".join(f"{joint} (mimics {of})" for joint, of in mimics)
+    if joints.mimics and not description.independent_mimic_joints:
+        pairs = ", ".join(f"{joint} (mimics {of})" for joint, of in joints.mimics)
         warnings.warn(
             f"{source}: the URDF's mimic joints {pairs} are independent joints for dualnav "
             "(as for Pinocchio): the QP moves each within its own limits and keeps no "

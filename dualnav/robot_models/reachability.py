@@ -128,13 +128,17 @@ def default_seeds(
 ) -> list[FloatArray]:
     """The neutral configuration plus ``count - 1`` random arm configurations (seeded).
 
-    The random arm joints are drawn in the middle 70 % of each joint's range.
+    The random arm joints are drawn in the middle 70 % of each joint's range (within pi of
+    the neutral for a joint without position limits, a continuous joint).
     """
     rng = np.random.default_rng(seed)
     iq = robot.q_indices(hand.arm_joints)
     lower = robot.model.lowerPositionLimit[iq]
     upper = robot.model.upperPositionLimit[iq]
-    middle, half = (lower + upper) / 2, 0.35 * (upper - lower)
+    bounded = (np.abs(lower) < 1e10) & (np.abs(upper) < 1e10)
+    neutral = np.asarray(robot.q_neutral)[iq]
+    middle = np.where(bounded, (lower + upper) / 2, neutral)
+    half = np.where(bounded, 0.35 * (upper - lower), np.pi)
     seeds = [np.array(robot.q_neutral)]
     for _ in range(count - 1):
         q = np.array(robot.q_neutral)

@@ -1,11 +1,15 @@
-"""Reading a URDF into Pinocchio models, with errors that name the joint at fault.
+r"""Reading a URDF into Pinocchio models, with errors that name the joint at fault.
 
 The QP of EQUATIONS.md §D.3 bounds every joint velocity by
 ``max(-v_max, (q_min - q)/dt) <= v <= min(v_max, (q_max - q)/dt)``, so every movable joint
-must be a one-degree-of-freedom joint (revolute or prismatic) with finite position limits
-``lower < upper`` and a velocity limit ``v_max > 0``. This is checked on the URDF text
-before Pinocchio parses it (Pinocchio refuses some of these cases with a message that names
-no joint), and again on the parsed model.
+must be a one-degree-of-freedom joint with a velocity limit ``v_max > 0``: revolute or
+prismatic with finite position limits ``lower < upper``, or continuous. A continuous joint
+is loaded as a revolute joint without position limits (``lower = -inf``, ``upper = +inf``
+as far as the bounds go): its angle is one coordinate that is not wrapped, and only its
+velocity limit bounds it (Pinocchio's own continuous joint has two coordinates,
+``cos`` and ``sin``). This is checked on the URDF text before Pinocchio parses it
+(Pinocchio refuses some of these cases with a message that names no joint), and again on
+the parsed model.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import os
 import tempfile
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
@@ -25,6 +30,22 @@ from dualnav.errors import RobotDescriptionError
 T = TypeVar("T")
 
 _UNBOUNDED = 1e10  # |limit| beyond this is Pinocchio's "no limit"
+#: The position limits written for a continuous joint (the largest double: "no limit").
+_NO_LIMIT = 1.7976931348623157e308
+
+
+@dataclass(frozen=True)
+class UrdfJoints:
+    """What :func:`check_urdf_joints` found beyond the checks.
+
+    Attributes:
+        mimics: ``(joint, the joint it mimics)``: Pinocchio loads mimic joints as
+            independent joints, and so does dualnav.
+        continuous: the continuous joints, loaded as revolute joints without position limits.
+    """
+
+    mimics: tuple[tuple[str, str], ...] = ()
+    continuous: tuple[str, ...] = ()
 
 
 def _one_line(text: str) -> str:
@@ -60,18 +81,7 @@ def _check_not_xacro(root: ElementTree.Element, urdf: Path, source: str) -> None
             )
 
 
-def check_urdf_joints(urdf: Path, source: str) -> list[tuple[str, str]]:
-    """Check that ``urdf`` is well-formed XML and every movable joint has usable limits.
-
-    Returns:
-        The mimic joints, ``(joint, the joint it mimics)``: Pinocchio loads them as
-        independent joints, and so does dualnav.
-
-    Raises:
-        RobotDescriptionError: malformed XML, a xacro file, a floating/planar/continuous
-            joint, or a revolute/prismatic joint without finite limits ``lower < upper`` or
-            with a velocity limit ``<= 0``; the message names the joint.
-    """
+def _parse(urdf: Path, source: str) -> ElementTree.Element:
     try:
         root = ElementTree.parse(urdf).getroot()
     except ElementTree.ParseError as error:
@@ -80,8 +90,20 @@ def check_urdf_joints(urdf: Path, source: str) -> list[tuple[str, str]]:
         raise RobotDescriptionError(
             f"{source}: malformed URDF {urdf}: root element <{root.tag}>, expected <robot>"
         )
+    return root
+
+
+def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
+    """Check that ``urdf`` is well-formed XML and every movable joint has usable limits.
+
+    Raises:
+        RobotDescriptionError: malformed XML, a xacro file, a floating or planar joint, a
+            revolute/prismatic joint without finite limits ``lower < upper``, or a movable
+            joint without a velocity limit ``> 0``; the message names the joint.
+    """
+    root = _parse(urdf, source)
     _check_not_xacro(root, urdf, source)
-    mimics = []
+    mimics, continuous = [], []
     for joint in root.findall("joint"):  # <robot>'s own joints, not <transmission>'s
         name, kind = joint.get("name", "?"), joint.get("type", "?")
         where = f"{source}: URDF {urdf.name}: joint {name!r}"
@@ -90,45 +112,75 @@ def check_urdf_joints(urdf: Path, source: str) -> list[tuple[str, str]]:
         mimic = joint.find("mimic")
         if mimic is not None:
             mimics.append((name, mimic.get("joint", "?")))
-        if kind not in ("revolute", "prismatic"):
+        if kind not in ("revolute", "prismatic", "continuous"):
             raise RobotDescriptionError(
-                f"{where} has type {kind!r} without position limits: expected a revolute or "
-                "prismatic joint with limits (or fixed)"
+                f"{where} has type {kind!r}: expected a revolute, prismatic or continuous "
+                "joint (or fixed); dualnav loads a fixed base"
             )
         limit = joint.find("limit")
         if limit is None:
-            raise RobotDescriptionError(f"{where} has no <limit>: expected lower, upper, velocity")
-        lower, upper = _float_attribute(limit, "lower"), _float_attribute(limit, "upper")
+            expected = "velocity" if kind == "continuous" else "lower, upper, velocity"
+            raise RobotDescriptionError(f"{where} has no <limit>: expected {expected}")
+        if kind == "continuous":
+            continuous.append(name)
+        else:
+            lower, upper = _float_attribute(limit, "lower"), _float_attribute(limit, "upper")
+            if lower is None or upper is None or not (np.isfinite(lower) and np.isfinite(upper)):
+                raise RobotDescriptionError(
+                    f"{where}: position limits lower = {limit.get('lower')!r}, upper = "
+                    f"{limit.get('upper')!r}: expected two finite numbers"
+                )
+            if not lower < upper:
+                raise RobotDescriptionError(
+                    f"{where}: position limits lower = {lower:g}, upper = {upper:g}: expected "
+                    "lower < upper"
+                )
         velocity = _float_attribute(limit, "velocity")
-        if lower is None or upper is None or not (np.isfinite(lower) and np.isfinite(upper)):
-            raise RobotDescriptionError(
-                f"{where}: position limits lower = {limit.get('lower')!r}, upper = "
-                f"{limit.get('upper')!r}: expected two finite numbers"
-            )
-        if not lower < upper:
-            raise RobotDescriptionError(
-                f"{where}: position limits lower = {lower:g}, upper = {upper:g}: expected "
-                "lower < upper"
-            )
         if velocity is None or not np.isfinite(velocity) or velocity <= 0.0:
             raise RobotDescriptionError(
                 f"{where}: velocity limit = {limit.get('velocity')!r}: expected a number > 0"
             )
-    return mimics
+    return UrdfJoints(tuple(mimics), tuple(continuous))
 
 
-def check_model_limits(model: pin.Model, source: str) -> None:
-    """Check every joint of a parsed model as :func:`check_urdf_joints` does the URDF."""
+def _unbounded_revolute_text(urdf: Path, continuous: tuple[str, ...], source: str) -> str:
+    """The URDF with its continuous joints made revolute without position limits.
+
+    Relative mesh file names are made absolute (relative to the URDF's folder), since the
+    text is parsed without a file.
+    """
+    root = _parse(urdf, source)
+    for joint in root.findall("joint"):
+        if joint.get("name") in continuous:
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            assert limit is not None  # checked by check_urdf_joints
+            limit.set("lower", repr(-_NO_LIMIT))
+            limit.set("upper", repr(_NO_LIMIT))
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name and "://" not in name and not os.path.isabs(name):
+            mesh.set("filename", str((urdf.parent / name).resolve()))
+    return ElementTree.tostring(root, encoding="unicode")
+
+
+def check_model_limits(model: pin.Model, source: str, continuous: tuple[str, ...] = ()) -> None:
+    """Check every joint of a parsed model as :func:`check_urdf_joints` does the URDF.
+
+    The joints named in ``continuous`` have no position limits.
+    """
     for j in range(1, model.njoints):
         joint, name = model.joints[j], model.names[j]
         if joint.nq != 1 or joint.nv != 1:
             raise RobotDescriptionError(
                 f"{source}: joint {name!r} is a {joint.shortname()} (nq = {joint.nq}): "
-                "expected a revolute or prismatic joint with limits"
+                "expected a revolute, prismatic or continuous joint"
             )
         lo, up = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
         vmax = model.velocityLimit[joint.idx_v]
-        if not (abs(lo) < _UNBOUNDED and abs(up) < _UNBOUNDED and lo < up):
+        if name not in continuous and not (
+            abs(lo) < _UNBOUNDED and abs(up) < _UNBOUNDED and lo < up
+        ):
             raise RobotDescriptionError(
                 f"{source}: joint {name!r} has position limits [{lo:g}, {up:g}]: expected "
                 "finite limits with lower < upper"
@@ -158,20 +210,34 @@ def _capture_stderr(call: Callable[[], T]) -> tuple[T | None, str, Exception | N
 
 def build_models(
     urdf: Path, package_dirs: tuple[Path, ...], source: str
-) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel, list[tuple[str, str]]]:
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel, UrdfJoints]:
     """Parse ``urdf`` (fixed base) into kinematic, collision and visual models.
 
-    The fourth element lists the mimic joints (:func:`check_urdf_joints`).
+    The fourth element is what :func:`check_urdf_joints` found (mimic and continuous joints).
 
     Raises:
         RobotDescriptionError: the URDF cannot be loaded; the message says why (urdfdom's
             reason, a missing mesh, a joint without limits ...).
     """
-    mimics = check_urdf_joints(urdf, source)
+    joints = check_urdf_joints(urdf, source)
     dirs = [str(d) for d in package_dirs] or [str(urdf.parent)]
-    result, log, failure = _capture_stderr(
-        lambda: pin.buildModelsFromUrdf(str(urdf), package_dirs=dirs)
-    )
+    if joints.continuous:
+        text = _unbounded_revolute_text(urdf, joints.continuous, source)
+
+        def build() -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+            model = pin.buildModelFromXML(text)
+            kinds = (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL)
+            collision, visual = (
+                pin.buildGeomFromUrdfString(model, text, kind, package_dirs=dirs) for kind in kinds
+            )
+            return model, collision, visual
+
+    else:
+
+        def build() -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+            return pin.buildModelsFromUrdf(str(urdf), package_dirs=dirs)
+
+    result, log, failure = _capture_stderr(build)
     if failure is not None or result is None:
         reasons = [
             line.split("Error:", 1)[1].strip() for line in log.splitlines() if "Error:" in line
@@ -181,8 +247,8 @@ def build_models(
             f"{source}: malformed URDF {urdf}: Pinocchio cannot load it: {detail}"
         ) from failure
     model, collision_model, visual_model = result
-    check_model_limits(model, source)
-    return model, collision_model, visual_model, mimics
+    check_model_limits(model, source, joints.continuous)
+    return model, collision_model, visual_model, joints
 
 
 def apply_srdf(
