@@ -184,6 +184,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"outputs: {out_dir}")
         if args.html:
             print(f"animation: {Path(out_dir) / 'animation.html'}")
+    if metrics.get("message") and metrics.get("status") != "interrupted":
+        # held agents, ticks without a QP solution, a hand that did not move as a unicycle
+        print(f"dualnav: warning: {metrics['message']}", file=sys.stderr)
     return EXIT_INTERRUPTED if metrics.get("status") == "interrupted" else 0
 
 

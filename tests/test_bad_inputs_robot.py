@@ -724,6 +724,25 @@ def test_a_continuous_joint_is_an_unbounded_revolute_one(tmp_path, capsys):
     assert speed.max() <= 2.0 + 1e-9
 
 
+def test_a_hand_the_arm_can_only_turn_by_moving_it_is_reported(tmp_path, capsys):
+    # tiny_urdf's palm sits at the end of a 2-link planar arm: turning it moves it sideways
+    path = write_tiny(tmp_path)
+    path.write_text(
+        TINY_SCENARIO.replace("duration = 0.02", "duration = 1.0").replace(
+            "dt = 0.01", "dt = 0.002"
+        )
+        + "\n[arms]\nleft = { goal = [0.1, 0.35, 2.5] }\nright = { goal = [0.1, -0.35, -2.5] }\n"
+    )
+    code, _, err = run_cli(
+        ["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert code == 0
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["message"].startswith("hand left (")
+    assert "moved sideways (normal to its heading)" in metrics["message"]
+    assert err == f"dualnav: warning: {metrics['message']}\n"
+
+
 def test_the_tiny_user_robot_runs(tmp_path, capsys):
     path = write_tiny(tmp_path)
     code, _, err = run_cli(

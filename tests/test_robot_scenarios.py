@@ -132,3 +132,30 @@ def test_ticks_without_a_qp_solution_are_counted_and_explained_in_the_message():
         f"the QP had no solution at 2 of {len(run.ticks)} ticks (the robot held still), "
         f"first at t = 0.006 s: {reason}"
     )
+
+
+def test_sideways_fractions_measure_the_motion_a_unicycle_cannot_make():
+    from dualnav.control.robot_run import sideways_fractions
+
+    t = np.linspace(0.0, 1.0, 101)
+    heading = 0.3
+    forward = np.stack([0.1 * t * np.cos(heading), 0.1 * t * np.sin(heading), 0 * t + heading], 1)
+    sideways = np.stack([-0.1 * t * np.sin(heading), 0.1 * t * np.cos(heading), 0 * t + heading], 1)
+    # an arc driven as a unicycle (heading tangent to the path), across the +-pi seam
+    arc = np.stack([np.cos(t * 2 - 0.5), np.sin(t * 2 - 0.5), t * 2 - 0.5 + np.pi / 2], 1)
+    arc[:, 2] = np.angle(np.exp(1j * arc[:, 2]))
+    still = np.zeros((101, 3))
+    poses = np.stack([forward, sideways, arc, still], axis=1)  # (T, H, 3)
+    fractions = sideways_fractions(poses)
+    assert fractions[0] == pytest.approx(0.0, abs=1e-12)
+    assert fractions[1] == pytest.approx(1.0, abs=1e-12)
+    assert fractions[2] < 1e-3  # chord vs tangent at the step's mean heading: second order
+    assert np.isnan(fractions[3])  # no path to judge
+
+
+def test_the_built_ins_move_their_hands_as_unicycles():
+    from dualnav.control.robot_run import SIDEWAYS_FRACTION, sideways_fractions
+
+    run = simulate_robot(load_robot_scenario("grasp"), duration=4.0)
+    fractions = sideways_fractions(np.array([t.hand_states for t in run.ticks]))
+    assert np.all(fractions < 0.1 * SIDEWAYS_FRACTION), fractions

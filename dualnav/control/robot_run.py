@@ -111,6 +111,52 @@ def simulate_robot(
     )
 
 
+#: A hand whose path is sideways (normal to its heading) over more than this fraction is
+#: reported: the arm does not move it as the unicycle the hand laws assume (§D.1).
+SIDEWAYS_FRACTION = 0.1
+#: Paths shorter than this [m] are not judged.
+SIDEWAYS_MIN_PATH = 1e-3
+
+
+def sideways_fractions(hand_states: np.ndarray) -> np.ndarray:
+    """Each hand's sideways path over its path, from the poses ``(T, H, 3)`` of the ticks.
+
+    Between two ticks the displacement is split along and across the mean heading; a
+    unicycle only moves along it. ``NaN`` for a hand whose path is below
+    :data:`SIDEWAYS_MIN_PATH`.
+    """
+    if hand_states.shape[0] < 2:
+        return np.full(hand_states.shape[1], np.nan)
+    step = np.diff(hand_states[:, :, :2], axis=0)
+    theta = hand_states[:, :, 2]
+    turn = np.angle(np.exp(1j * np.diff(theta, axis=0)))  # wrapped
+    mid = theta[:-1] + 0.5 * turn
+    across = np.abs(-step[..., 0] * np.sin(mid) + step[..., 1] * np.cos(mid)).sum(axis=0)
+    path = np.linalg.norm(step, axis=2).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(path >= SIDEWAYS_MIN_PATH, across / path, np.nan)
+
+
+def _sideways_note(names: list[str], hand_states: np.ndarray) -> str:
+    """The message for the hands that moved sideways (:data:`SIDEWAYS_FRACTION`), or ``""``."""
+    if not hand_states.size:
+        return ""
+    fractions = sideways_fractions(hand_states)
+    moved = [
+        f"{name} ({fraction:.0%})"
+        for name, fraction in zip(names, fractions.tolist(), strict=True)
+        if fraction > SIDEWAYS_FRACTION
+    ]
+    if not moved:
+        return ""
+    return (
+        f"hand {', '.join(moved)} moved sideways (normal to its heading) over that share of "
+        "its path: the arm does not move it as a unicycle (it turns the hand only by moving "
+        "it, e.g. with no joint about the work plane's normal near the hand), so the hand "
+        "law's assumptions (§D.1) do not hold there"
+    )
+
+
 def trajectory_columns(run: RobotRun) -> list[str]:
     """``t``, joint positions by joint name, then hands and fingertips by agent name."""
     ctrl = run.controller
@@ -251,6 +297,9 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
             f"a law could not be evaluated at {len(held)} ticks (its agent held), first at "
             f"t = {run.times[k]:.6g} s: {ticks[k].reason}"
         )
+        message = f"{message}; {note}" if message else note
+    note = _sideways_note(ctrl.hand_names, hand_states)
+    if note:
         message = f"{message}; {note}" if message else note
     zero = [k for k, t in enumerate(ticks) if t.status == "zero"]
     if zero:
