@@ -965,6 +965,12 @@ API_CASES = [
         ["q has shape (5,)", "expected (26,)"],
     ),
     (
+        "step-q-absurd",
+        lambda: _grasp_controller().step(np.full(26, 1e300)),
+        InvalidParameter,
+        ["q contains values of magnitude > 1e+06 at indices [0, 1,", "joint positions"],
+    ),
+    (
         "step-q-column",
         lambda: _grasp_controller().step(np.zeros((26, 1))),
         InvalidParameter,

@@ -433,3 +433,18 @@ def test_x_not_below_g_at_the_destinations_is_warned():
     with warnings.catch_warnings():
         warnings.simplefilter("error", DualnavWarning)
         DynamicNavigation(base, PASS_GOALS, RADII)  # the paper's X = 1e-4 meets eq. (3)
+
+
+def test_progress_is_reported_within_a_long_output_interval():
+    from dualnav.control import load_planar_scenario, simulate_planar
+    from dualnav.control.builtin import builtin_text
+
+    # dt = duration: one row at the end, 5000 control periods of 2 ms before it
+    text = builtin_text("planar", "s1-pass")
+    text = text.replace("duration = 200.0", "duration = 10.0").replace("dt = 0.01", "dt = 10.0")
+    calls: list[tuple[float, float]] = []
+    simulate_planar(
+        load_planar_scenario("long-dt", text), progress=lambda t, d: calls.append((t, d))
+    )
+    assert calls, "no progress within the row"
+    assert all(0.0 < t < 10.0 and d == 10.0 for t, d in calls)

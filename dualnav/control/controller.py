@@ -60,6 +60,10 @@ from dualnav.robot_models.loader import MIN_HEADING_PROJECTION
 
 __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
 
+#: Largest joint position [rad or m] a measured ``q`` may hold (a continuous joint's angle
+#: is not wrapped, but no arm turns 1e6 rad); beyond it ``q`` is refused as garbage.
+MAX_JOINT_MAGNITUDE = 1e6
+
 
 @dataclass
 class Tick:
@@ -187,6 +191,12 @@ class Controller:
             raise InvalidParameter(
                 f"q contains NaN or infinite values at indices "
                 f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
+            )
+        if np.abs(q).max(initial=0.0) > MAX_JOINT_MAGNITUDE:
+            raise InvalidParameter(
+                f"q contains values of magnitude > {MAX_JOINT_MAGNITUDE:g} at indices "
+                f"{np.flatnonzero(np.abs(q) > MAX_JOINT_MAGNITUDE).tolist()}: expected joint "
+                "positions [rad or m]"
             )
         return q.copy()
 

@@ -380,7 +380,7 @@ class _DynamicRun(_Run):
                 states = self.hold(states, controls, now, self.period)
                 if self.status != "completed":
                     return
-            self.report(float(t))
+                self.report(now + self.period)  # within a row too: dt may be long
 
     def hold(self, states: np.ndarray, controls: list[Any], t: float, period: float) -> np.ndarray:
         """Integrate one control period from ``t`` [s] with the control held (velocity exactly)."""
