@@ -377,7 +377,8 @@ def test_unknown_robot_name():
         load_robot("dualnav-bimanul")
     assert str(info.value) == (
         "robot 'dualnav-bimanul' (did you mean 'dualnav-bimanual'?): not a bundled robot "
-        "(dualnav-bimanual, alex_psyonic_hands, baxter) and not a robot description file"
+        "(dualnav-bimanual, alex_psyonic_hands, baxter) and not a robot description file "
+        f"(no file at {Path('dualnav-bimanul').resolve()})"
     )
 
 

@@ -66,6 +66,7 @@ def resolve_robot(name_or_path: str | Path) -> Path:
         raise RobotDescriptionError(
             f"robot {str(name_or_path)!r}{_suggest(str(name_or_path), list(BUNDLED))}: not a "
             f"bundled robot ({', '.join(BUNDLED)}) and not a robot description file"
+            + ("" if path.is_absolute() else f" (no file at {path.resolve()})")
         )
     return path.resolve()
 
