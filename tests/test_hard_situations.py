@@ -298,3 +298,43 @@ def test_short_random_runs_never_violate_a_limit_or_raise():
     assert totals.exceptions == 0 and totals.nan_ticks == 0, totals.failures
     assert totals.joint_violations == 0 and totals.worst_joint_margin >= -JOINT_TOLERANCE
     assert totals.negative_finger_margins == 0 and totals.worst_finger_margin >= 0.0
+
+
+# --------------------------------------------------------------------------------------
+# §B.6 spacing on the robot: the law's factor and the QP's rows keep it
+
+
+@pytest.mark.parametrize("gain", [1.0, 10.0])
+def test_the_fingertip_spacing_holds_at_every_tick_on_the_robot(gain):
+    # index and middle sent to goals 13.8 mm apart, at the facing edges of their sectors,
+    # with a 20 mm spacing: they cannot both arrive, and must stop 20 mm apart. With k = 50
+    # the spacing factor is stiff: without the QP's spacing rows, K = 10 broke it by
+    # 1.6e-5 m (765 ticks with the law held); the rows keep the pair 1 % beyond it
+    spacing = 0.02
+    goals = {
+        "index": (0.066 * math.cos(math.radians(14)), 0.066 * math.sin(math.radians(14))),
+        "middle": (0.066 * math.cos(math.radians(26)), 0.066 * math.sin(math.radians(26))),
+    }
+    text = GRASP.replace(
+        'params = { k = 2.0, K = 0.01, angle = "abs" }',
+        f'params = {{ k = 50.0, K = {gain}, angle = "abs", spacing = {spacing} }}',
+    )
+    for name, (x, y) in goals.items():
+        text = "\n".join(
+            f"left.{name} = {{ goal = [{x:.6f}, {y:.6f}] }}"
+            if line.startswith(f"left.{name} =")
+            else line
+            for line in text.splitlines()
+        )
+    controller = Controller(robot(), scenario(text))
+    assert any(limit.name == "finger_spacing" for limit in controller.limits)
+    ticks = closed_loop(controller, 1500)
+    gaps = [
+        np.linalg.norm(t.finger_positions[0, :2] - t.finger_positions[1, :2]) - spacing
+        for t in ticks
+    ]
+    assert min(gaps) >= 0.0, min(gaps)
+    assert not any(t.held for t in ticks)  # the law never met a violated factor
+    assert min(t.finger_margins.min() for t in ticks) >= 0.0
+    # they did close in on each other (26 mm beyond the spacing at the start)
+    assert gaps[0] > 0.025 and gaps[-1] < 0.01, (gaps[0], gaps[-1])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import sys
 from dataclasses import dataclass, field
 from functools import cache
@@ -21,6 +22,7 @@ from dualnav.kinematics import (  # noqa: E402
     FingerConstraint,
     FingertipCone,
     FingertipSector,
+    FingertipSpacing,
     FingertipTask,
     FingertipTask3D,
     HandSeparation,
@@ -559,9 +561,18 @@ def finger_limits(case: RobotCase, alpha: float = 0.5, start=None) -> FingerCons
 @pytest.mark.parametrize("case", ROBOT_CASES, ids=CASE_IDS)
 def test_every_constraint_jacobian_matches_finite_differences(case):
     configuration = Configuration(case.model)
-    limits = [finger_limits(case)]
+    fingers = finger_limits(case)
+    limits: list = [fingers]
     if len(case.hands) == 2:
         limits.append(HandSeparation(case.hands[0].frame, case.hands[1].frame, 0.1))
+    tips = fingers.fingertips
+    pairs = [
+        (a, b)
+        for a, b in itertools.combinations(range(len(tips)), 2)
+        if tips[a].hand_frame == tips[b].hand_frame
+    ]
+    if pairs:  # hands of two or more fingertips
+        limits.append(FingertipSpacing(fingers, pairs, 0.01))
     for q in configurations(case, seed=9, spread=0.5):
         configuration.update(q)
         for limit in limits:

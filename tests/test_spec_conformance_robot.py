@@ -64,9 +64,9 @@ def test_a_folder_named_like_a_builtin_does_not_shadow_it(tmp_path, capsys, monk
     assert scenario.name == "grasp"
 
 
-def test_a_held_agent_is_reported_and_writes_no_nan(tmp_path):
-    """Stiff finger gains break the spacing (§B.6, which no QP row keeps): the law cannot be
-    evaluated and holds the fingertips. The outputs say so and contain no NaN."""
+def test_stiff_finger_gains_keep_the_spacing_through_the_qp_rows(tmp_path):
+    """Stiff finger gains used to break the spacing (§B.6) between QP ticks, and the law,
+    which could not be evaluated, held the fingertips; the spacing rows now keep it."""
     text = SHORT.replace(
         'params = { k = 2.0, K = 0.01, angle = "abs" }',
         'params = { k = 50.0, K = 10.0, angle = "abs", spacing = 0.045 }',
@@ -76,8 +76,30 @@ def test_a_held_agent_is_reported_and_writes_no_nan(tmp_path):
     path.write_text(text)
     assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"]) == 0
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
-    assert metrics["constraint_violation"] is True
+    assert metrics["constraint_violation"] is False
+    assert "could not be evaluated" not in metrics["message"]
+
+
+def test_a_held_agent_is_reported_and_writes_no_nan(tmp_path):
+    """The §C law with Kv = 1e6, 50 m/s allowed and dt = 0.05 drives the hands (disks of
+    radius 0.09) into each other between two ticks: the law cannot be evaluated and holds
+    them. The outputs say so and contain no NaN."""
+    text = builtin_text("robot", "dynamic-hands")
+    for old, new in [
+        ("duration = 16.0", "duration = 1.0"),
+        ("dt = 0.002", "dt = 0.05"),
+        ("Kv = 300.0", "Kv = 1e6"),
+        ("max_speed = 0.5", "max_speed = 50.0"),
+        ("radius = 0.04", "radius = 0.09"),
+    ]:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "stiff.toml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["collision"] is True
     assert metrics["message"].startswith("a law could not be evaluated at ")
-    assert "spacing to finger" in metrics["message"]
+    assert "collision left-right is violated" in metrics["message"]
     cells = [c for row in csv.reader(open(tmp_path / "o" / "trajectory.csv")) for c in row[1:]]
     assert not any(c in ("nan", "inf", "-inf") for c in cells[1:])

@@ -24,6 +24,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field
+from itertools import combinations
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,7 @@ from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
 from dualnav.kinematics import (
     Configuration,
     FingerConstraint,
+    FingertipSpacing,
     FingertipTasks,
     HandSeparation,
     JointLimits,
@@ -344,6 +346,16 @@ class Controller:
         self.limits: list[Any] = [JointLimits(model)]
         if self.finger_constraint is not None:
             self.limits.append(self.finger_constraint)
+        spacing = self.finger_params.spacing
+        if spacing is not None and self.finger_constraint is not None:
+            # §B.6's spacing as rows too, as the sector factors are (per hand, every pair)
+            pairs = [(a, b) for _, idx in self.finger_laws for a, b in combinations(idx, 2)]
+            if pairs:
+                self.limits.append(
+                    FingertipSpacing(
+                        self.finger_constraint, pairs, spacing, alpha=sc.qp["barrier_alpha"]
+                    )
+                )
         if sc.obstacles and self.hand_law == "nonholonomic":
             from dualnav.kinematics.limits.plane_obstacle import PlaneObstacleLimit
 

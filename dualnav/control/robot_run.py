@@ -285,7 +285,7 @@ def robot_metrics(run: RobotRun) -> dict[str, Any]:
     violation = any(v is not None and v < 0 for v in finger_min.values()) or joint_margin < -1e-9
     # A law that cannot be evaluated (a factor of its navigation function <= 0) held its
     # agent: a hand in an obstacle or another hand is a collision, a fingertip outside its
-    # allowed set (e.g. the spacing of §B.6, which no QP row keeps) a violation.
+    # allowed set (a factor the QP rows could not keep after a tracking error) a violation.
     held = [k for k, t in enumerate(ticks) if t.held]
     message = run.message
     if held:

@@ -6,6 +6,7 @@ from dualnav.kinematics.limits.fingertip_sets import (
     FingertipSector,
     safety_offsets,
 )
+from dualnav.kinematics.limits.fingertip_spacing import FingertipSpacing
 from dualnav.kinematics.limits.hand_separation import HandSeparation
 from dualnav.kinematics.limits.joint_limits import JointLimits
 from dualnav.kinematics.limits.limit import BarrierLimit, Limit
@@ -19,6 +20,7 @@ __all__ = [
     "FingerConstraint",
     "FingertipCone",
     "FingertipSector",
+    "FingertipSpacing",
     "HandSeparation",
     "JointLimits",
     "Limit",
