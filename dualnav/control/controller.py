@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field
-from itertools import combinations
 from typing import Any
 
 import numpy as np
@@ -39,32 +37,27 @@ from dualnav.control.agents import (
     law_params,
 )
 from dualnav.control.finger_preshape import preshape_fingers
+from dualnav.control.qp_terms import QPTasks, build_limits
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
+from dualnav.control.start_checks import (
+    check_headings,
+    checked_configuration,
+    warn_outside_limits,
+    work_plane,
+)
 from dualnav.control.targets import fingertip_target, saturate_unicycle
 from dualnav.control.velocity_hold import hold_velocity
-from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
+from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
     Configuration,
     FingerConstraint,
-    FingertipSpacing,
-    FingertipTasks,
-    HandSeparation,
-    JointLimits,
     PlanarTwistTask,
-    PlaneHoldTask,
-    PostureTask,
     plane_axes,
     solve_ik,
 )
 from dualnav.robot_models import Robot
-from dualnav.robot_models.description import WorkPlane
-from dualnav.robot_models.loader import MIN_HEADING_PROJECTION
 
 __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
-
-#: Largest joint position [rad or m] a measured ``q`` may hold (a continuous joint's angle
-#: is not wrapped, but no arm turns 1e6 rad); beyond it ``q`` is refused as garbage.
-MAX_JOINT_MAGNITUDE = 1e6
 
 
 @dataclass
@@ -148,13 +141,17 @@ class Controller:
         # start's pre-shaping and by the laws and the QP
         self.finger_params = law_params("fingers", scenario.finger_params)
         self.fingers, self._tips = build_finger_agents(self.hands, scenario, self.finger_params)
-        self.q0 = self._start_configuration() if q0 is None else self._check_q(q0)
-        if q0 is not None:
-            self._warn_outside_limits(self.q0)
+        if q0 is None:
+            self.q0 = self._start_configuration()
+        else:
+            self.q0 = checked_configuration(q0, model)
+            warn_outside_limits(model, self.q0)
         self.configuration = Configuration(model, q=self.q0)
-        self.plane: Any = self._work_plane(description.work_plane)
+        self.plane: Any = work_plane(
+            scenario.work_plane, description.work_plane, self.configuration, self.hands
+        )
         self._plane_axes = plane_axes(self.plane)  # validated once, used every tick
-        self._check_headings()
+        check_headings(self.configuration, self.hands, self.plane, bool(scenario.work_plane))
         self.speeds = np.zeros(len(self.hands))  # §C speed state v_i
         # the hands' planar twist tasks also measure the hand states (§D.1)
         self.twist_tasks = [
@@ -178,54 +175,6 @@ class Controller:
             self._rates = [ThetaNhRate() for _ in self.hand_names]
 
     # ------------------------------------------------------------------ set-up
-    def _check_q(self, q: Any) -> np.ndarray:
-        """``q`` as a fresh float array of shape ``(nq,)``, finite; else InvalidParameter."""
-        try:
-            q = np.array(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidParameter(
-                f"q = {q!r}: expected {self.robot.model.nq} numbers [rad or m]"
-            ) from exc
-        model = self.robot.model
-        if q.shape != (model.nq,):
-            raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
-        if not np.isfinite(q).all():
-            raise InvalidParameter(
-                f"q contains NaN or infinite values at indices "
-                f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
-            )
-        if np.abs(q).max(initial=0.0) > MAX_JOINT_MAGNITUDE:
-            raise InvalidParameter(
-                f"q contains values of magnitude > {MAX_JOINT_MAGNITUDE:g} at indices "
-                f"{np.flatnonzero(np.abs(q) > MAX_JOINT_MAGNITUDE).tolist()}: expected joint "
-                "positions [rad or m]"
-            )
-        return q.copy()
-
-    def _warn_outside_limits(self, q: np.ndarray) -> None:
-        """Warn about a start beyond a joint limit.
-
-        It is legal (a real robot starts where it is, and the bounds drive the joint back
-        inside at its velocity limit), but rarely what a user meant.
-        """
-        model = self.robot.model
-        lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-        for j in range(1, model.njoints):
-            joint = model.joints[j]
-            for k in range(joint.idx_q, joint.idx_q + joint.nq):
-                below, above = lower[k] - q[k], q[k] - upper[k]
-                if max(below, above) > 1e-9:
-                    side, limit, by = (
-                        ("lower", lower[k], below) if below > 0 else ("upper", upper[k], above)
-                    )
-                    warnings.warn(
-                        f"q0: joint {model.names[j]} = {q[k]:.6g} is beyond its {side} limit "
-                        f"{limit:.6g} by {by:.3g} [rad or m]; the joint-limit bounds drive it "
-                        "back inside at its velocity limit",
-                        DualnavWarning,
-                        stacklevel=3,
-                    )
-
     def _start_configuration(self) -> np.ndarray:
         """The scenario's start, with fingers outside their sets pre-shaped into them."""
         sc = self.scenario
@@ -235,50 +184,6 @@ class Controller:
             self.robot, self.hands, self._tips, labels, q, set(sc.initial_joints)
         )
         return q
-
-    def _work_plane(self, default: WorkPlane) -> WorkPlane:
-        spec = self.scenario.work_plane or {}
-        x_axis = spec.get("x_axis", default.x_axis)
-        y_axis = spec.get("y_axis", default.y_axis)
-        origin = spec.get("origin", default.origin)
-        try:
-            plane = WorkPlane(
-                origin=None if origin is None else np.asarray(origin, float),
-                x_axis=np.asarray(x_axis, float),
-                y_axis=np.asarray(y_axis, float),
-            )
-            if origin is None:
-                # §D.1's default: the plane through the world origin's normal line, at the
-                # hands' mean start height along the normal (for the world's horizontal
-                # axes, o_w = (0, 0, mean z))
-                positions = [self.configuration.get_frame_position(h.frame) for h in self.hands]
-                height = float(np.mean(positions, axis=0) @ plane.normal)
-                plane = WorkPlane(height * plane.normal, plane.x_axis, plane.y_axis)
-            return plane
-        except InvalidParameter as exc:
-            raise ScenarioError(f"work_plane: {exc}") from exc
-
-    def _check_headings(self) -> None:
-        """Each hand's heading axis at the start lies along the work plane (§D.1).
-
-        The description's plane is checked at the neutral configuration when the robot is
-        loaded; a scenario's ``[work_plane]`` or start can differ. Same threshold.
-        """
-        normal = self.plane.normal
-        for hand in self.hands:
-            rotation = self.configuration.get_frame_rotation(hand.frame)
-            axis = rotation @ hand.heading_axis
-            projected = float(np.linalg.norm(axis - (axis @ normal) * normal))
-            if projected < MIN_HEADING_PROJECTION:
-                where = "work_plane" if self.scenario.work_plane else "the robot's work_plane"
-                raise ScenarioError(
-                    f"{where}: hand {hand.name!r} (frame {hand.frame!r}): its heading axis "
-                    f"{hand.heading_axis.tolist()} is at the start {np.round(axis, 4).tolist()} "
-                    f"in the world, (nearly) normal to the work plane of normal "
-                    f"{np.round(normal, 4).tolist()} (projected length {projected:.3g}, "
-                    f"expected >= {MIN_HEADING_PROJECTION}): the heading angle of §D.1 is "
-                    "ill-defined; choose work-plane axes along the heading, or another start"
-                )
 
     def _build_hand_law(self) -> None:
         sc = self.scenario
@@ -309,88 +214,35 @@ class Controller:
         self._finger_goal_rows = [law.goals.tolist() for law, _ in self.finger_laws]
 
     def _build_qp(self) -> None:
-        sc = self.scenario
-        model = self.robot.model
-        self.hold_tasks = [
-            PlaneHoldTask.from_configuration(
-                self.configuration, h.frame, self.plane, gain=sc.qp["plane_gain"]
-            )
-            for h in self.hands
-        ]
-        # All fingertips in one task (one batched evaluation, one target update per tick),
-        # on the limit's own fingertips and bases (so both share one FingertipSet): planar
-        # fingers track [u_j0, 0] in their finger plane (rows f_x, f_y, f_n), 3-D fingers
-        # their hand-frame velocity (§D.2, §D.4).
-        tips = self.finger_constraint.fingertips if self.finger_constraint is not None else ()
-        weight = sc.qp["finger_weight"]
-        self.finger_task = (
-            FingertipTasks(
-                [tip.hand_frame for tip in tips],
-                [tip.tip_frame for tip in tips],
-                np.array([tip.basis for tip in tips]),
-                # planar fingers: weight 1 on the normal row, which holds the finger plane
-                cost=np.array(
-                    [[weight, weight, weight if tip.dimension == 3 else 1.0] for tip in tips]
-                ),
-            )
-            if tips
-            else None
+        """The QP's tasks and limits (:mod:`~dualnav.control.qp_terms`)."""
+        constraint = self.finger_constraint
+        tasks = QPTasks(
+            self.scenario,
+            self.configuration,
+            self.hands,
+            self.plane,
+            self.twist_tasks,
+            constraint,
+            self.q0,
         )
-        self._finger_targets = np.zeros((len(tips), 3))
-        self.posture_task = PostureTask(self.q0, cost=max(sc.qp["posture_weight"], 0.0))
-        self.tasks: list[Any] = [*self.twist_tasks, *self.hold_tasks]
-        if self.finger_task is not None:
-            self.tasks.append(self.finger_task)
-        if sc.qp["posture_weight"] > 0:
-            self.tasks.append(self.posture_task)
-        self.limits: list[Any] = [JointLimits(model)]
-        if self.finger_constraint is not None:
-            self.limits.append(self.finger_constraint)
-        spacing = self.finger_params.spacing
-        if spacing is not None and self.finger_constraint is not None:
-            # §B.6's spacing as rows too, as the sector factors are (per hand, every pair)
-            pairs = [(a, b) for _, idx in self.finger_laws for a, b in combinations(idx, 2)]
-            if pairs:
-                self.limits.append(
-                    FingertipSpacing(
-                        self.finger_constraint, pairs, spacing, alpha=sc.qp["barrier_alpha"]
-                    )
-                )
-        if sc.obstacles and self.hand_law == "nonholonomic":
-            from dualnav.kinematics.limits.plane_obstacle import PlaneObstacleLimit
-
-            # The law keeps the agents out of the obstacles; this makes it hold for the
-            # robot too, whatever the tracking error (EQUATIONS.md §D.3 style barrier rows).
-            self.limits.append(
-                PlaneObstacleLimit(
-                    [h.frame for h in self.hands],
-                    self.plane.origin,
-                    self.plane.x_axis,
-                    self.plane.y_axis,
-                    np.array([o.center for o in sc.obstacles]),
-                    np.array([o.radius for o in sc.obstacles]),
-                    alpha=sc.qp["barrier_alpha"],
-                )
-            )
-        if sc.qp["hand_separation"] > 0 and len(self.hands) >= 2:
-            a, b = (self.configuration.get_frame_position(h.frame) for h in self.hands[:2])
-            start = float(np.linalg.norm(a - b))
-            if start <= sc.qp["hand_separation"]:
-                warnings.warn(
-                    f"qp.hand_separation = {sc.qp['hand_separation']:g} m is not below the "
-                    f"hands' start separation {start:.4g} m: the row cannot hold at the start, "
-                    "and the ticks are relaxed (slack on it) until the hands are that far apart",
-                    DualnavWarning,
-                    stacklevel=3,
-                )
-            self.limits.append(
-                HandSeparation(
-                    self.hands[0].frame,
-                    self.hands[1].frame,
-                    sc.qp["hand_separation"],
-                    alpha=sc.qp["barrier_alpha"],
-                )
-            )
+        self.hold_tasks, self.finger_task, self.posture_task = (
+            tasks.hold,
+            tasks.fingertips,
+            tasks.posture,
+        )
+        self.tasks: list[Any] = tasks.all
+        self._finger_targets = np.zeros((len(constraint.fingertips) if constraint else 0, 3))
+        self.limits: list[Any] = build_limits(
+            self.scenario,
+            self.robot.model,
+            self.configuration,
+            self.hands,
+            self.plane,
+            constraint,
+            [idx for _, idx in self.finger_laws],
+            self.finger_params.spacing,
+            self.hand_law,
+        )
 
     # ------------------------------------------------------------------ measuring
     def measure_hands(self, configuration: Configuration) -> np.ndarray:
@@ -523,7 +375,7 @@ class Controller:
                 heading axis normal to the work plane (its heading is undefined, §D.1).
         """
         start = time.perf_counter()
-        q = self._check_q(q)
+        q = checked_configuration(q, self.robot.model)
         config = self.configuration
         config.update(q)
         reasons: list[str] = []
