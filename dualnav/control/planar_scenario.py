@@ -10,15 +10,15 @@ from __future__ import annotations
 
 import math
 import os
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dualnav.control.planar_checks import check_follow, check_goals, check_names, check_start
 from dualnav.control.schema import Table, describe, parse_toml, read_text_file
-from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
+from dualnav.errors import InvalidParameter, ScenarioError
 from dualnav.navigation.obstacles import CircleObstacle
 
 LAWS = ("nonholonomic", "fingers", "dynamic")
@@ -221,7 +221,7 @@ def load_planar_scenario(source: str | Path, text: str | None = None) -> PlanarS
         text = read_text_file(source)
     data = parse_toml(text, str(source))
     scenario = _parse(Table(data, ""), text)
-    _check_start(scenario)
+    check_start(scenario)
     return scenario
 
 
@@ -243,9 +243,9 @@ def _parse(root: Table, text: str) -> PlanarScenario:
     if not agent_tables:
         raise ScenarioError("agents is missing: at least one [[agents]] table is required")
     agents = tuple(_parse_agent(law, t, i) for i, t in enumerate(agent_tables))
-    _check_names(agents)
+    check_names(agents)
     if law == "nonholonomic":
-        _check_follow(agents)
+        check_follow(agents)
     obstacle_tables = root.array_of_tables("obstacles")
     if obstacle_tables and law != "nonholonomic":
         raise ScenarioError(
@@ -267,7 +267,7 @@ def _parse(root: Table, text: str) -> PlanarScenario:
         integrator=integrator,
         source=text,
     )
-    _check_goals(scenario)
+    check_goals(scenario)
     return scenario
 
 
@@ -402,139 +402,3 @@ def _parse_integrator(table: Table) -> IntegratorOptions:
     max_rot = table.number("max_rotation", 0.01, minimum=1e-9, unit="rad")
     table.finish(("max_displacement", "max_rotation"))
     return IntegratorOptions(max_disp, max_rot)
-
-
-def _check_names(agents: tuple[PlanarAgent, ...]) -> None:
-    seen: set[str] = set()
-    for i, agent in enumerate(agents):
-        if agent.name in seen:
-            raise ScenarioError(f"agents[{i}].name = {agent.name!r}: duplicate agent name")
-        seen.add(agent.name)
-
-
-def _check_follow(agents: tuple[PlanarAgent, ...]) -> None:
-    names = [a.name for a in agents]
-    leader_of = {}
-    for i, agent in enumerate(agents):
-        if agent.follow is None:
-            continue
-        target = agent.follow.agent
-        if target == agent.name:
-            raise ScenarioError(
-                f"agents[{i}].follow.agent = {target!r}: an agent cannot follow itself"
-            )
-        if target not in names:
-            raise ScenarioError(
-                f"agents[{i}].follow.agent = {target!r}: no such agent; expected one of "
-                + ", ".join(repr(n) for n in names if n != agent.name)
-            )
-        leader_of[agent.name] = target
-    for start in leader_of:
-        chain = [start]
-        while chain[-1] in leader_of:
-            nxt = leader_of[chain[-1]]
-            if nxt in chain:
-                raise ScenarioError(
-                    "follow: the agents "
-                    + " -> ".join(chain + [nxt])
-                    + " follow each other in a cycle; expected at least one agent with a goal"
-                )
-            chain.append(nxt)
-
-
-def final_goals(scenario: PlanarScenario) -> list[np.ndarray | None]:
-    """Each agent's goal once its leaders stand at theirs (a follower's ``M g + o``, §A.3).
-
-    ``None`` for agents without a goal (fingers without one).
-    """
-    by_name = {a.name: a for a in scenario.agents}
-    out: dict[str, np.ndarray | None] = {}
-
-    def goal_of(agent: PlanarAgent) -> np.ndarray | None:
-        if agent.name not in out:
-            if agent.follow is None:
-                out[agent.name] = None if agent.goal is None else np.array(agent.goal, float)
-            else:  # the chains have no cycle (_check_follow)
-                leader = goal_of(by_name[agent.follow.agent])
-                out[agent.name] = (
-                    None
-                    if leader is None
-                    else np.array(agent.follow.matrix) @ leader + np.array(agent.follow.offset)
-                )
-        return out[agent.name]
-
-    return [goal_of(a) for a in scenario.agents]
-
-
-def _check_goals(scenario: PlanarScenario) -> None:
-    goals = final_goals(scenario)
-    for i, agent in enumerate(scenario.agents):
-        goal = goals[i]
-        if goal is None:
-            continue
-        goal_xy = goal[:2]
-        for j, obstacle in enumerate(scenario.obstacles):
-            # A goal on the boundary is the papers' own case (§A.8); strictly inside is not.
-            if obstacle.clearance(goal_xy) < -1e-12:
-                where = (
-                    f"agents[{i}].goal = {list(agent.goal or ())!r} ({agent.name}) lies"
-                    if agent.follow is None
-                    else f"agents[{i}] ({agent.name}): its goal once its leader is at its own, "
-                    f"{np.round(goal, 6).tolist()}, lies"
-                )
-                message = (
-                    f"{where} inside obstacles[{j}] (center {obstacle.center.tolist()}, radius "
-                    f"{obstacle.radius:g}) by {-obstacle.clearance(goal_xy):.3g} m"
-                )
-                if agent.follow is None:
-                    raise ScenarioError(message)
-                # a follower's goal moves with its leader: legal, but it never gets there
-                warnings.warn(f"{message}: it cannot reach it", DualnavWarning, stacklevel=4)
-        if scenario.law == "dynamic":
-            radius_w = scenario.law_params().workspace_radius
-            if float(np.linalg.norm(goal_xy)) >= radius_w:
-                raise ScenarioError(
-                    f"agents[{i}].goal = {list(agent.goal or ())!r} ({agent.name}) lies outside "
-                    f"the workspace of radius {radius_w:g} m"
-                )
-    if scenario.law == "fingers":
-        return  # fingers keep no distance to one another unless a spacing says so (§B.6)
-    agents = scenario.agents
-    for i in range(len(agents)):
-        for j in range(i + 1, len(agents)):
-            gi, gj = goals[i], goals[j]
-            if gi is None or gj is None:
-                continue
-            distance = float(np.linalg.norm(gi[:2] - gj[:2]))
-            reach = agents[i].radius + agents[j].radius
-            if distance <= reach:
-                following = agents[i].follow is not None or agents[j].follow is not None
-                warnings.warn(
-                    f"the goals of agents {agents[i].name!r} and {agents[j].name!r}"
-                    + (" (once the leaders are at theirs)" if following else "")
-                    + f" are {distance:.3g} m apart, not more than the sum of their radii "
-                    f"{reach:g} m: they cannot both reach them",
-                    DualnavWarning,
-                    stacklevel=4,
-                )
-
-
-def _check_start(scenario: PlanarScenario) -> None:
-    """Evaluate every agent's law at the start: a violated factor is a bad file."""
-    try:
-        law = scenario.build_law()
-    except InvalidParameter as exc:
-        raise ScenarioError(str(exc)) from exc
-    states = scenario.start_states()
-    positions = states[:, :2]
-    for i, agent in enumerate(scenario.agents):
-        try:
-            if scenario.law == "nonholonomic":
-                law.evaluate(i, states)
-            else:
-                law.evaluate(i, positions)
-        except ConstraintViolation as exc:
-            raise ScenarioError(
-                f"agents[{i}].start = {list(agent.start)!r} ({agent.name}) is outside the allowed "
-                f"set: {exc}"
-            ) from exc
