@@ -15,7 +15,7 @@ import numpy as np
 from dualnav.errors import DualnavWarning, InvalidParameter, ScenarioError
 from dualnav.kinematics import Configuration
 from dualnav.robot_models.description import HandDescription, WorkPlane
-from dualnav.robot_models.loader import MIN_HEADING_PROJECTION
+from dualnav.robot_models.model_checks import MIN_HEADING_PROJECTION
 
 __all__ = [
     "MAX_JOINT_MAGNITUDE",
@@ -117,7 +117,7 @@ def check_headings(
 
     The description's plane is checked at the neutral configuration when the robot is
     loaded; a scenario's ``[work_plane]`` (``from_scenario``) or start can differ. Same
-    threshold, :data:`~dualnav.robot_models.loader.MIN_HEADING_PROJECTION`.
+    threshold, :data:`~dualnav.robot_models.model_checks.MIN_HEADING_PROJECTION`.
     """
     normal = plane.normal
     for hand in hands:
