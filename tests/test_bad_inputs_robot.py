@@ -290,6 +290,21 @@ BAD_SCENARIOS = [
         ["initial.joints.left_knee", "no such joint", "left_shoulder_pitch"],
     ),
     (
+        "initial-misspelt-joint",
+        GRASP + "\n[initial]\njoints = { left_elbw = 0.5 }\n",
+        ["initial.joints.left_elbw: no such joint (did you mean 'left_elbow'"],
+    ),
+    (
+        "initial-absurd-joint",
+        GRASP + "\n[initial]\njoints = { left_elbow = 2e6 }\n",
+        ["initial.joints.left_elbow = 2000000.0: expected a number <= 1e+06 [rad or m]"],
+    ),
+    (
+        "arms-misspelt-key",
+        _replace(GRASP, "max_speed = 0.5", "max_sped = 0.5"),
+        ["arms.max_sped = 0.5: unknown key (did you mean 'max_speed'?)", "or a hand's name"],
+    ),
+    (
         "initial-not-a-number",
         GRASP + '\n[initial]\njoints = { left_elbow = "bent" }\n',
         ["initial.joints.left_elbow = 'bent'", "expected a number"],
@@ -578,6 +593,32 @@ BAD_DESCRIPTIONS = [
         TINY_TOML,
         tiny_urdf().replace('<origin xyz="0.3 0 0"', '<origin xyz="${L} 0 0"', 1),
         ["'${L} 0 0' is xacro, not URDF"],
+    ),
+    (
+        "xacro-other-namespace-spelling",
+        TINY_TOML,
+        tiny_urdf().replace(
+            '<robot name="tiny">',
+            '<robot name="tiny" xmlns:xacro="http://wiki.ros.org/xacro">'
+            '<xacro:include filename="hand.xacro"/>',
+        ),
+        ["'<xacro:include>' is xacro, not URDF"],
+    ),
+    (
+        "neutral-absurd",
+        _replace(TINY_TOML, "left_elbow = 0.5", "left_elbow = 1e11"),
+        tiny_urdf(),
+        ["neutral.left_elbow = 100000000000.0: expected a joint value of magnitude <= 1e+06"],
+    ),
+    (
+        "continuous-joint-missing-mesh",
+        TINY_TOML,
+        tiny_urdf(elbow="continuous", elbow_limit='<limit velocity="2" effort="5"/>').replace(
+            '<link name="left_upper"/>',
+            '<link name="left_upper"><visual><geometry><mesh filename="meshes/none.stl"/>'
+            "</geometry></visual></link>",
+        ),
+        ["mesh 'meshes/none.stl': no file at "],
     ),
     (
         "continuous-joint-without-velocity",
@@ -968,7 +1009,31 @@ API_CASES = [
         "step-q-absurd",
         lambda: _grasp_controller().step(np.full(26, 1e300)),
         InvalidParameter,
-        ["q contains values of magnitude > 1e+06 at indices [0, 1,", "joint positions"],
+        ["q contains values of magnitude > 1e+09 at indices [0, 1,", "joint positions"],
+    ),
+    (
+        "step-q-complex",
+        lambda: _grasp_controller().step(np.zeros(26) + 1j),
+        InvalidParameter,
+        ["of dtype complex128: expected 26 real numbers"],
+    ),
+    (
+        "simulate-robot-robot-not-a-robot",
+        lambda: _simulate_robot()(_robot_scenario("grasp"), 3),
+        InvalidParameter,
+        ["simulate_robot: robot = 3: expected None (the scenario's), a Robot"],
+    ),
+    (
+        "simulate-robot-on-tick-not-callable",
+        lambda: _simulate_robot()(_robot_scenario("grasp"), on_tick=3),
+        InvalidParameter,
+        ["simulate_robot: on_tick = 3: expected None or a function"],
+    ),
+    (
+        "simulate-planar-progress-not-callable",
+        lambda: _simulate_planar()("s0-fig1", progress=3),
+        InvalidParameter,
+        ["simulate_planar: progress = 3: expected None or a function"],
     ),
     (
         "step-q-column",
@@ -1390,3 +1455,16 @@ def test_a_state_outside_the_allowed_set_raises_constraint_violation_naming_the_
     assert message.startswith(f"{factor} is violated") and "\n" not in message
     for part in expected:
         assert part in message, (part, message)
+
+
+def test_the_api_takes_numpy_scalars_and_paths_where_it_takes_numbers_and_names(tmp_path):
+    from dualnav.control import simulate_planar
+    from dualnav.control.builtin import builtin_text
+    from dualnav.control.robot_run import simulate_robot
+
+    for duration in (np.float32(0.02), np.int64(1), 0.02):
+        assert simulate_planar("s0-fig1", duration=duration).status == "completed"
+    path = tmp_path / "grasp.toml"
+    path.write_text(builtin_text("robot", "grasp"))
+    run = simulate_robot(path, duration=np.float64(0.01))
+    assert run.status == "completed" and len(run.ticks) == 6

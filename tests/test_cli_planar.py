@@ -394,3 +394,28 @@ def test_a_file_given_to_the_wrong_command_names_the_right_one(tmp_path, capsys)
     code, _, err = run_cli(["simulate", str(robot)], capsys)
     assert code == 2 and err.count("\n") == 1
     assert "this is a robot scenario" in err and "run it with `dualnav run`" in err
+
+
+def test_a_finger_law_flat_at_its_start_is_warned(tmp_path, capsys):
+    # s0-fingers-dmin with a 0.1 mm spacing: the two spacing factors (~1e-4 m^2 each) make
+    # B ~ 1e-17 against gamma^2 ~ 1e-7, phi = 1 - 2e-9 and |u| = 2e-9 m/s: the fingers
+    # would stand still for the whole run
+    text = _replace(FINGERS, 'angle = "abs"', 'angle = "abs"\nspacing = 0.0001')
+    text = _replace(text, "duration = 50.0", "duration = 0.05")
+    path = tmp_path / "flat.toml"
+    path.write_text(text)
+    code, _, err = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys
+    )
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if line.startswith("dualnav: warning:")]
+    assert len(lines) == 1, err
+    assert "law (12) is flat at the start of f1 (phi = 0.99999999" in lines[0]
+    assert "f2 (" in lines[0] and "f3 (" in lines[0]
+    assert "with the spacing factors of s = 0.0001 m" in lines[0]
+    # the built-in itself moves: no warning
+    path.write_text(_replace(FINGERS, "duration = 50.0", "duration = 0.05"))
+    code, _, err = run_cli(
+        ["simulate", str(path), "--out", str(tmp_path / "o2"), "--no-plot"], capsys
+    )
+    assert code == 0 and "warning" not in err

@@ -338,3 +338,23 @@ def test_the_fingertip_spacing_holds_at_every_tick_on_the_robot(gain):
     assert min(t.finger_margins.min() for t in ticks) >= 0.0
     # they did close in on each other (26 mm beyond the spacing at the start)
     assert gaps[0] > 0.025 and gaps[-1] < 0.01, (gaps[0], gaps[-1])
+
+
+def test_a_robot_finger_law_flat_at_its_start_is_warned():
+    tick = _benchmark("tick")
+    alex = load_robot("alex_psyonic_hands")
+    text = builtin_text_robot("alex-enclose") + "\n[fingers]\n"
+    text += 'params = { k = 2.0, K = 0.01, angle = "abs", spacing = 0.001 }\n'
+    text += "\n".join(tick.finger_goals(alex)) + "\n"
+    with pytest.warns(DualnavWarning) as record:
+        Controller(alex, load_robot_scenario("flat", text))
+    messages = [str(w.message) for w in record]
+    for hand in ("left", "right"):  # one warning per hand, naming its flat fingertips
+        assert any(m.startswith(f"law (12) is flat at the start of {hand}.") for m in messages)
+    assert all("spacing factors of s = 0.001 m" in m for m in messages)
+
+
+def builtin_text_robot(name: str) -> str:
+    from dualnav.control.builtin import builtin_text
+
+    return builtin_text("robot", name)

@@ -250,11 +250,16 @@ def build_finger_laws(
             try:
                 law.evaluate(j, local)
             except ConstraintViolation as exc:
-                hint = (
-                    "; no posture of the finger's joints within their limits reaches the set"
-                    if agents[i].label in unreachable
-                    else ""
-                )
+                if "spacing" in exc.factor:
+                    hint = (
+                        "; the fingertips start closer than the spacing of §B.6 (a start "
+                        "pre-shaping places each finger in its own set only): set their "
+                        "joints apart in [initial] or lower the spacing"
+                    )
+                elif agents[i].label in unreachable:
+                    hint = "; no posture of the finger's joints within their limits reaches the set"
+                else:
+                    hint = ""
                 raise ScenarioError(
                     f"fingers: fingertip {agents[i].label} starts outside its allowed set: "
                     f"{exc}{hint}"

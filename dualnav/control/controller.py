@@ -37,6 +37,7 @@ from dualnav.control.agents import (
     law_params,
 )
 from dualnav.control.finger_preshape import preshape_fingers
+from dualnav.control.flat_start import warn_flat_fingers
 from dualnav.control.qp_terms import QPTasks, build_limits
 from dualnav.control.robot_scenario import RobotScenario, initial_configuration
 from dualnav.control.start_checks import (
@@ -212,6 +213,10 @@ class Controller:
             self.hands, self.fingers, self.finger_params, positions, self._unreachable_sets
         )
         self._finger_goal_rows = [law.goals.tolist() for law, _ in self.finger_laws]
+        for law, idx in self.finger_laws:
+            rows = positions[idx[0] : idx[0] + len(idx), : law.goals.shape[1]].tolist()
+            labels = [self.fingers[i].label for i in idx]
+            warn_flat_fingers(law, rows, labels, sc.duration, stacklevel=4)
 
     def _build_qp(self) -> None:
         """The QP's tasks and limits (:mod:`~dualnav.control.qp_terms`)."""

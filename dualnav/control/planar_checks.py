@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dualnav.control.flat_start import warn_flat_fingers
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
 
 if TYPE_CHECKING:  # the scenario module calls these checks
@@ -161,3 +162,6 @@ def check_start(scenario: PlanarScenario) -> None:
                 f"agents[{i}].start = {list(agent.start)!r} ({agent.name}) is outside the allowed "
                 f"set: {exc}"
             ) from exc
+    if scenario.law == "fingers":
+        names = [agent.name for agent in scenario.agents]
+        warn_flat_fingers(law, positions.tolist(), names, scenario.duration, stacklevel=4)

@@ -92,6 +92,10 @@ def simulate_planar(
             f"simulate_planar: scenario is a {type(scenario).__name__}: expected a "
             "PlanarScenario (from load_planar_scenario), a scenario file or a built-in name"
         )
+    if progress is not None and not callable(progress):
+        raise InvalidParameter(
+            f"simulate_planar: progress = {progress!r}: expected None or a function"
+        )
     length = check_duration(duration, scenario.duration, "simulate_planar")
     if length / scenario.dt > MAX_OUTPUT_ROWS:
         raise InvalidParameter(

@@ -65,18 +65,30 @@ def simulate_robot(
     ``on_tick(controller, tick)`` is called after every tick (e.g. a live viewer's
     :meth:`~dualnav.viz.meshcat_viewer.LiveViewer.follow`, which throttles itself).
     """
+    if isinstance(scenario, (str, os.PathLike)):  # a scenario file or built-in name
+        scenario = load_robot_scenario(os.fspath(scenario))
     if not isinstance(scenario, RobotScenario):
         raise InvalidParameter(
             f"simulate_robot(scenario, robot=None): scenario is a {type(scenario).__name__}, "
             "expected a RobotScenario (from load_robot_scenario); note the order: "
             "Controller(robot, scenario) but simulate_robot(scenario, robot)"
         )
+    from dualnav.robot_models import Robot, load_robot
+
     if robot is None:
         robot = load_robot_for(scenario)
     elif isinstance(robot, (str, os.PathLike)):  # a bundled name or a description file
-        from dualnav.robot_models import load_robot
-
         robot = load_robot(os.fspath(robot))
+    elif not isinstance(robot, Robot):
+        raise InvalidParameter(
+            f"simulate_robot: robot = {robot!r}: expected None (the scenario's), a Robot "
+            "(from load_robot), a bundled robot name or a description file"
+        )
+    for name, callback in (("progress", progress), ("on_tick", on_tick)):
+        if callback is not None and not callable(callback):
+            raise InvalidParameter(
+                f"simulate_robot: {name} = {callback!r}: expected None or a function"
+            )
     duration = check_duration(duration, scenario.duration, "simulate_robot")
     if duration / scenario.dt > MAX_TICKS:
         raise InvalidParameter(

@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import difflib
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,8 +73,13 @@ from dualnav.errors import InvalidParameter, ScenarioError
 from dualnav.navigation.obstacles import CircleObstacle
 
 HAND_LAWS = ("nonholonomic", "dynamic")
+#: The keys of ``[arms]`` that are not hand names.
+ARMS_KEYS = ("law", "params", "max_speed", "max_turn_rate")
 #: Most control ticks of a robot run (``duration / dt``).
 MAX_TICKS = 1e7
+#: Largest start value of a joint [rad or m] in ``[initial]`` or a description's
+#: ``[neutral]`` (a continuous joint's angle may exceed 2 pi, not this).
+MAX_START_JOINT = 1e6
 QP_DEFAULTS: dict[str, float] = {
     "posture_weight": 1e-6,
     "damping": 1e-6,
@@ -211,7 +217,10 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
     if root.has("initial"):
         table = root.table("initial")
         joints = table.table("joints", {})
-        initial = {k: joints.number(k) for k in joints.data}
+        initial = {
+            k: joints.number(k, minimum=-MAX_START_JOINT, maximum=MAX_START_JOINT, unit="rad or m")
+            for k in joints.data
+        }
         table.finish(("joints",))
     qp = dict(QP_DEFAULTS)
     if root.has("qp"):
@@ -322,8 +331,21 @@ def _parse_arms(table: Table) -> tuple[str | None, dict[str, Any], dict[str, Han
     params, _ = _parse_params(law, table.table("params", {}))
     hands: dict[str, HandGoal] = {}
     for key in table.data:
-        if key in ("law", "params", "max_speed", "max_turn_rate"):
+        if key in ARMS_KEYS:
             continue
+        if not isinstance(table.data[key], Mapping):
+            value = describe(table.data[key])
+            close = difflib.get_close_matches(key, ARMS_KEYS, n=1, cutoff=0.6)
+            if close:  # a typo of a key, not a hand's table
+                raise ScenarioError(
+                    f"arms.{key} = {value}: unknown key (did you mean {close[0]!r}?); expected "
+                    f"one of {', '.join(ARMS_KEYS)}, or a hand's name with a table"
+                )
+            raise ScenarioError(
+                f"arms.{key} = {value}: expected a table for hand {key!r} "
+                "({ goal = [x, y, theta] } or { follow = ... }), or one of the keys "
+                f"{', '.join(ARMS_KEYS)}"
+            )
         hand = table.table(key)
         if law == "nonholonomic":
             hand.finish(("goal", "follow"))
@@ -391,9 +413,11 @@ def initial_configuration(robot: Any, scenario: RobotScenario) -> np.ndarray:
         if not model.existJointName(name):
             from dualnav.errors import format_names
 
+            names = list(model.names)[1:]
+            close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
+            hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
             raise ScenarioError(
-                f"initial.joints.{name}: no such joint; joints: "
-                + format_names(list(model.names)[1:])
+                f"initial.joints.{name}: no such joint{hint}; joints: " + format_names(names)
             )
         joint = model.joints[model.getJointId(name)]
         if joint.nq != 1:

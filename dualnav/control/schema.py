@@ -8,10 +8,13 @@ errors, numbers must be finite, and each message gives the dotted path of the ke
 from __future__ import annotations
 
 import math
+import numbers
 import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dualnav.errors import InvalidParameter, ScenarioError
 
@@ -222,9 +225,9 @@ def check_duration(duration: Any, scenario_duration: float, call: str) -> float:
     if duration is None:
         return scenario_duration
     if (
-        isinstance(duration, bool)
-        or not isinstance(duration, (int, float))
-        or not (math.isfinite(duration) and 0.0 < duration <= MAX_MAGNITUDE)
+        isinstance(duration, (bool, np.bool_))
+        or not isinstance(duration, numbers.Real)  # int, float and numpy's real scalars
+        or not (math.isfinite(float(duration)) and 0.0 < float(duration) <= MAX_MAGNITUDE)
     ):
         raise InvalidParameter(
             f"{call}: duration = {describe(duration)}: expected None (the scenario's) or a "

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from dualnav.control.schema import describe
 from dualnav.errors import DualnavWarning, InvalidParameter, ScenarioError
 from dualnav.kinematics import Configuration
 from dualnav.robot_models.description import HandDescription, WorkPlane
@@ -26,14 +27,24 @@ __all__ = [
 ]
 
 #: Largest joint position [rad or m] a measured ``q`` may hold (a continuous joint's angle
-#: is not wrapped, but no arm turns 1e6 rad); beyond it ``q`` is refused as garbage.
-MAX_JOINT_MAGNITUDE = 1e6
+#: is not wrapped, but no arm turns 1e9 rad); beyond it ``q`` is refused as garbage. Start
+#: values in files are held to :data:`~dualnav.control.robot_scenario.MAX_START_JOINT`, far
+#: below, so that a run's own ``q`` never reaches this.
+MAX_JOINT_MAGNITUDE = 1e9
 
 
 def checked_configuration(q: Any, model: Any) -> np.ndarray:
     """``q`` as a fresh float array of shape ``(nq,)``, finite; else InvalidParameter."""
+    raw = np.asarray(q)
+    if raw.dtype.kind not in "iuf" or isinstance(q, np.ma.MaskedArray):
+        # complex (the imaginary part would be dropped), strings, booleans, masked values
+        masked = " (masked)" if isinstance(q, np.ma.MaskedArray) else ""
+        raise InvalidParameter(
+            f"q = {describe(q)} of dtype {raw.dtype}{masked}: expected {model.nq} real "
+            "numbers [rad or m]"
+        )
     try:
-        q = np.array(q, dtype=float)
+        q = np.array(raw, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InvalidParameter(f"q = {q!r}: expected {model.nq} numbers [rad or m]") from exc
     if q.shape != (model.nq,):

@@ -330,7 +330,7 @@ def parse_description(data: Mapping[str, Any], base: Path, source: str) -> Robot
         urdf=urdf,
         package_dirs=package_dirs,
         hands=hand_list,
-        neutral={k: reader.number(v, f"neutral.{k}") for k, v in neutral.items()},
+        neutral={k: _joint_value(reader, v, f"neutral.{k}") for k, v in neutral.items()},
         work_plane=reader.build(
             "work_plane",
             WorkPlane,
@@ -340,6 +340,17 @@ def parse_description(data: Mapping[str, Any], base: Path, source: str) -> Robot
         reference_posture=posture,
         independent_mimic_joints=independent_mimic,
     )
+
+
+#: Largest neutral joint value [rad or m] (a continuous joint's angle may exceed 2 pi).
+MAX_NEUTRAL_JOINT = 1e6
+
+
+def _joint_value(reader: _Reader, value: Any, where: str) -> float:
+    number = reader.number(value, where)
+    if abs(number) > MAX_NEUTRAL_JOINT:
+        raise reader.fail(where, value, f"a joint value of magnitude <= {MAX_NEUTRAL_JOINT:g}")
+    return number
 
 
 def read_description(path: str | Path) -> RobotDescription:

@@ -62,19 +62,30 @@ def _float_attribute(element: ElementTree.Element, key: str) -> float | None:
         return float("nan")
 
 
-_XACRO_NAMESPACE = "{http://www.ros.org/wiki/xacro}"
+def _xacro_tag(tag: str) -> str | None:
+    """``"xacro:name"`` for an element in a xacro namespace (any of its URI spellings)."""
+    if tag.startswith("{"):
+        uri, _, name = tag[1:].partition("}")
+        if "xacro" in uri.lower():
+            return f"xacro:{name}"
+    return None
 
 
 def _check_not_xacro(root: ElementTree.Element, urdf: Path, source: str) -> None:
-    """Refuse a xacro file: its macros and ``${...}`` would reach Pinocchio unexpanded."""
+    """Refuse a xacro file: its macros and ``${...}`` would reach Pinocchio unexpanded.
+
+    A xacro element (``<xacro:include>``, ``<xacro:macro>``, in whatever namespace URI
+    spelling) or a ``${...}`` / ``$(...)`` substitution in an attribute gives it away.
+    """
     for element in root.iter():
-        values = [element.text or "", *element.attrib.values()]
-        if element.tag.startswith(_XACRO_NAMESPACE) or any("${" in v for v in values):
-            what = (
-                f"<xacro:{element.tag.removeprefix(_XACRO_NAMESPACE)}>"
-                if element.tag.startswith(_XACRO_NAMESPACE)
-                else next(v for v in values if "${" in v)
-            )
+        if not isinstance(element.tag, str):  # comments, processing instructions
+            continue
+        what = _xacro_tag(element.tag)
+        if what is not None:
+            what = f"<{what}>"
+        else:
+            what = next((v for v in element.attrib.values() if "${" in v or "$(" in v), None)
+        if what is not None:
             raise RobotDescriptionError(
                 f"{source}: URDF {urdf}: {what!r} is xacro, not URDF: expected a plain URDF; "
                 f"expand it first (xacro {urdf.name} > {urdf.stem}_expanded.urdf)"
@@ -160,7 +171,12 @@ def _unbounded_revolute_text(urdf: Path, continuous: tuple[str, ...], source: st
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
         if name and "://" not in name and not os.path.isabs(name):
-            mesh.set("filename", str((urdf.parent / name).resolve()))
+            path = (urdf.parent / name).resolve()
+            if not path.is_file():  # Pinocchio would name only its mesh loader's source
+                raise RobotDescriptionError(
+                    f"{source}: URDF {urdf}: mesh {name!r}: no file at {path}"
+                )
+            mesh.set("filename", str(path))
     return ElementTree.tostring(root, encoding="unicode")
 
 
