@@ -1468,3 +1468,17 @@ def test_the_api_takes_numpy_scalars_and_paths_where_it_takes_numbers_and_names(
     path.write_text(builtin_text("robot", "grasp"))
     run = simulate_robot(path, duration=np.float64(0.01))
     assert run.status == "completed" and len(run.ticks) == 6
+
+
+def test_a_robot_follower_whose_final_goal_is_in_an_obstacle_is_warned(tmp_path, capsys):
+    # grasp's right hand mirrors the left: its final goal is (-0.1, 0), inside this obstacle
+    path = tmp_path / "follow.toml"
+    path.write_text(GRASP + "\n[[obstacles]]\ncenter = [-0.1, 0.0]\nradius = 0.03\n")
+    code, _, err = run_cli(
+        ["run", str(path), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"], capsys
+    )
+    assert code == 0, err
+    assert err.startswith(
+        "dualnav: warning: arms.right: its goal once its leader is at its own, [-0.1, 0.0, "
+    )
+    assert "lies inside obstacles[0] (center [-0.1, 0.0], radius 0.03) by 0.03 m" in err
