@@ -595,6 +595,12 @@ BAD_DESCRIPTIONS = [
         ["'${L} 0 0' is xacro, not URDF"],
     ),
     (
+        "urdf-origin-absurd",
+        TINY_TOML,
+        tiny_urdf().replace('<origin xyz="0.3 0 0"', '<origin xyz="0.3 0 1e300"', 1),
+        ["joint 'left_elbow': origin xyz = '0.3 0 1e300'", "magnitude <= 1e+12"],
+    ),
+    (
         "xacro-other-namespace-spelling",
         TINY_TOML,
         tiny_urdf().replace(

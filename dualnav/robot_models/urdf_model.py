@@ -14,6 +14,7 @@ the parsed model.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 import xml.etree.ElementTree as ElementTree
@@ -104,6 +105,33 @@ def _parse(urdf: Path, source: str) -> ElementTree.Element:
     return root
 
 
+#: Largest magnitude of a URDF origin coordinate [m or rad] or velocity limit: beyond it
+#: squares overflow and nothing physical needs it (as for the scenario files).
+MAX_URDF_MAGNITUDE = 1e12
+
+
+def _check_origins(root: ElementTree.Element, urdf: Path, source: str) -> None:
+    """Every ``<origin xyz rpy>`` is three finite numbers of sane magnitude."""
+    for parent in root.iter():
+        for origin in parent.findall("origin"):
+            for key in ("xyz", "rpy"):
+                text = origin.get(key)
+                if text is None:
+                    continue
+                try:
+                    values = [float(v) for v in text.split()]
+                except ValueError:
+                    values = []
+                if len(values) != 3 or not all(
+                    math.isfinite(v) and abs(v) <= MAX_URDF_MAGNITUDE for v in values
+                ):
+                    owner = f"{parent.tag} {parent.get('name', '?')!r}"
+                    raise RobotDescriptionError(
+                        f"{source}: URDF {urdf.name}: {owner}: origin {key} = {text!r}: "
+                        f"expected three finite numbers of magnitude <= {MAX_URDF_MAGNITUDE:g}"
+                    )
+
+
 def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
     """Check that ``urdf`` is well-formed XML and every movable joint has usable limits.
 
@@ -114,6 +142,7 @@ def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
     """
     root = _parse(urdf, source)
     _check_not_xacro(root, urdf, source)
+    _check_origins(root, urdf, source)
     mimics, continuous = [], []
     for joint in root.findall("joint"):  # <robot>'s own joints, not <transmission>'s
         name, kind = joint.get("name", "?"), joint.get("type", "?")
@@ -147,9 +176,14 @@ def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
                     "lower < upper"
                 )
         velocity = _float_attribute(limit, "velocity")
-        if velocity is None or not np.isfinite(velocity) or velocity <= 0.0:
+        if (
+            velocity is None
+            or not np.isfinite(velocity)
+            or not 0.0 < velocity <= MAX_URDF_MAGNITUDE
+        ):
             raise RobotDescriptionError(
-                f"{where}: velocity limit = {limit.get('velocity')!r}: expected a number > 0"
+                f"{where}: velocity limit = {limit.get('velocity')!r}: expected a number > 0 "
+                f"and <= {MAX_URDF_MAGNITUDE:g}"
             )
     return UrdfJoints(tuple(mimics), tuple(continuous))
 
