@@ -53,13 +53,14 @@ def warn_flat_fingers(
         speed = gain * math.sqrt(sum(g * g for g in gradient))
         if phi > 1.0 - FLAT_PHI and distance > 1e-9 and speed * duration < FLAT_PROGRESS * distance:
             flat.append(
-                f"{label} (phi = {phi:.12g}, |u| = {speed:.2g} m/s, {distance:.3g} m from its goal)"
+                f"{label} (phi = {phi:.12g}, |u| = {speed:.2g} m/s: {speed * duration:.2g} m in "
+                f"the run, {distance:.3g} m from its goal)"
             )
     if flat:
         spacing = law.params.spacing
         warnings.warn(
-            f"law (12) is flat at the start of {', '.join(flat)}: at that speed the fingertip "
-            f"covers less than {FLAT_PROGRESS:.0%} of the way in {duration:g} s. Its obstacle "
+            f"law (12) is flat at the start of {', '.join(flat)}: the fingertip will barely "
+            f"move in the {duration:g} s run. Its obstacle "
             f"function B is negligible against the goal term gamma^k (k = {law.params.k:g}"
             + (f", with the spacing factors of s = {spacing:g} m" if spacing else "")
             + "; EQUATIONS.md §B.5): a larger k makes B count",
