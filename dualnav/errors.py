@@ -6,6 +6,8 @@ a user can fix the input without reading the source.
 
 from __future__ import annotations
 
+import difflib
+
 
 class DualnavError(Exception):
     """Root of every error raised by dualnav on purpose."""
@@ -62,3 +64,9 @@ def format_names(names: list[str] | tuple[str, ...], limit: int = 40) -> str:
     if len(names) > limit:
         shown += f", ... ({len(names) - limit} more)"
     return shown
+
+
+def suggest(name: str, names: list[str] | tuple[str, ...], count: int = 3) -> str:
+    """``" (did you mean 'x' or 'y'?)"``: up to ``count`` names close to ``name``, or ``""``."""
+    close = difflib.get_close_matches(name, list(names), n=count, cutoff=0.6)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""

@@ -51,7 +51,6 @@ A sector in a scenario overrides the description's default sector of that finger
 
 from __future__ import annotations
 
-import difflib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -69,7 +68,7 @@ from dualnav.control.planar_scenario import (
     _parse_sector,
 )
 from dualnav.control.schema import Table, describe, parse_toml, read_text_file
-from dualnav.errors import InvalidParameter, ScenarioError
+from dualnav.errors import InvalidParameter, ScenarioError, format_names, suggest
 from dualnav.navigation.obstacles import CircleObstacle
 
 HAND_LAWS = ("nonholonomic", "dynamic")
@@ -148,11 +147,10 @@ def robot_reference(robot: str, base: Path) -> str:
     path = Path(robot).expanduser()
     path = path if path.is_absolute() else base / path
     if not path.is_file():
-        close = difflib.get_close_matches(robot, list_robots(), n=1, cutoff=0.6)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        bundled = list_robots()
         raise ScenarioError(
-            f"robot = {robot!r}{hint}: not a bundled robot ({', '.join(list_robots())}) and "
-            f"no description file at {path.resolve()}"
+            f"robot = {robot!r}{suggest(robot, bundled, count=1)}: not a bundled robot "
+            f"({', '.join(bundled)}) and no description file at {path.resolve()}"
         )
     return str(path.resolve())
 
@@ -335,10 +333,10 @@ def _parse_arms(table: Table) -> tuple[str | None, dict[str, Any], dict[str, Han
             continue
         if not isinstance(table.data[key], Mapping):
             value = describe(table.data[key])
-            close = difflib.get_close_matches(key, ARMS_KEYS, n=1, cutoff=0.6)
-            if close:  # a typo of a key, not a hand's table
+            hint = suggest(key, ARMS_KEYS, count=1)
+            if hint:  # a typo of a key, not a hand's table
                 raise ScenarioError(
-                    f"arms.{key} = {value}: unknown key (did you mean {close[0]!r}?); expected "
+                    f"arms.{key} = {value}: unknown key{hint}; expected "
                     f"one of {', '.join(ARMS_KEYS)}, or a hand's name with a table"
                 )
             raise ScenarioError(
@@ -411,13 +409,10 @@ def initial_configuration(robot: Any, scenario: RobotScenario) -> np.ndarray:
     model = robot.model
     for name, value in scenario.initial_joints.items():
         if not model.existJointName(name):
-            from dualnav.errors import format_names
-
             names = list(model.names)[1:]
-            close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
-            hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
             raise ScenarioError(
-                f"initial.joints.{name}: no such joint{hint}; joints: " + format_names(names)
+                f"initial.joints.{name}: no such joint{suggest(name, names)}; joints: "
+                + format_names(names)
             )
         joint = model.joints[model.getJointId(name)]
         if joint.nq != 1:

@@ -15,7 +15,7 @@ import os
 import warnings
 from pathlib import Path
 
-from dualnav.errors import DualnavWarning, RobotDescriptionError
+from dualnav.errors import DualnavWarning, RobotDescriptionError, suggest
 from dualnav.robot_models.description import (
     RobotDescription,
 )
@@ -25,7 +25,6 @@ from dualnav.robot_models.model_checks import (
     check_hands,
     check_neutral_states,
     neutral_configuration,
-    suggest,
 )
 from dualnav.robot_models.robot import Robot
 from dualnav.robot_models.urdf_model import apply_srdf, build_models

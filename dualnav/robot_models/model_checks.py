@@ -9,14 +9,19 @@ planar finger can move in its finger plane.
 
 from __future__ import annotations
 
-import difflib
 import math
 import warnings
 
 import numpy as np
 import pinocchio as pin
 
-from dualnav.errors import DualnavWarning, FrameNotFound, RobotDescriptionError, format_names
+from dualnav.errors import (
+    DualnavWarning,
+    FrameNotFound,
+    RobotDescriptionError,
+    format_names,
+    suggest,
+)
 from dualnav.robot_models.description import (
     FingerDescription,
     HandDescription,
@@ -30,7 +35,6 @@ __all__ = [
     "check_hands",
     "check_neutral_states",
     "neutral_configuration",
-    "suggest",
 ]
 
 MIN_HEADING_PROJECTION = 0.1
@@ -59,12 +63,6 @@ def check_hands(model: pin.Model, description: RobotDescription, source: str) ->
             )
         frames[hand.frame] = i
         _check_hand(model, source, f"hands[{i}]", hand)
-
-
-def suggest(name: str, names: list[str]) -> str:
-    """``" (did you mean 'x'?)"`` for the names closest to ``name``, or ``""``."""
-    close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
-    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
 
 
 def _frame_not_found(model: pin.Model, source: str, where: str, name: str) -> FrameNotFound:
