@@ -8,6 +8,14 @@ from __future__ import annotations
 
 import difflib
 
+#: Largest magnitude of any number dualnav reads from a file (scenario, robot description,
+#: URDF origins and velocity limits): beyond it the laws' squares and step counts overflow
+#: (a length of 1e300 squared is inf), and nothing physical needs it.
+MAX_MAGNITUDE = 1e12
+#: Largest start value of a joint [rad or m] (``[initial]``, a description's ``[neutral]``):
+#: a continuous joint's angle may exceed 2 pi, not this.
+MAX_START_JOINT = 1e6
+
 
 class DualnavError(Exception):
     """Root of every error raised by dualnav on purpose."""

@@ -68,7 +68,13 @@ from dualnav.control.planar_scenario import (
     _parse_sector,
 )
 from dualnav.control.schema import Table, describe, parse_toml, read_text_file
-from dualnav.errors import InvalidParameter, ScenarioError, format_names, suggest
+from dualnav.errors import (
+    MAX_START_JOINT,
+    InvalidParameter,
+    ScenarioError,
+    format_names,
+    suggest,
+)
 from dualnav.navigation.obstacles import CircleObstacle
 
 HAND_LAWS = ("nonholonomic", "dynamic")
@@ -76,9 +82,6 @@ HAND_LAWS = ("nonholonomic", "dynamic")
 ARMS_KEYS = ("law", "params", "max_speed", "max_turn_rate")
 #: Most control ticks of a robot run (``duration / dt``).
 MAX_TICKS = 1e7
-#: Largest start value of a joint [rad or m] in ``[initial]`` or a description's
-#: ``[neutral]`` (a continuous joint's angle may exceed 2 pi, not this).
-MAX_START_JOINT = 1e6
 QP_DEFAULTS: dict[str, float] = {
     "posture_weight": 1e-6,
     "damping": 1e-6,

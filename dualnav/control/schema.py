@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from dualnav.errors import InvalidParameter, ScenarioError
+from dualnav.errors import MAX_MAGNITUDE, InvalidParameter, ScenarioError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -26,9 +26,6 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 _MISSING = object()
 #: Largest scenario file read [bytes]: the built-ins are about 2 kB.
 MAX_FILE_BYTES = 16 * 2**20
-#: Largest magnitude of a number in a scenario file: beyond it the laws' squares and step
-#: counts overflow (a length of 1e300 squared is inf), and nothing physical needs it.
-MAX_MAGNITUDE = 1e12
 
 
 def read_text_file(path: Path | str) -> str:

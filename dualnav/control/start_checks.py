@@ -28,7 +28,7 @@ __all__ = [
 
 #: Largest joint position [rad or m] a measured ``q`` may hold (a continuous joint's angle
 #: is not wrapped, but no arm turns 1e9 rad); beyond it ``q`` is refused as garbage. Start
-#: values in files are held to :data:`~dualnav.control.robot_scenario.MAX_START_JOINT`, far
+#: values in files are held to :data:`~dualnav.errors.MAX_START_JOINT`, far
 #: below, so that a run's own ``q`` never reaches this.
 MAX_JOINT_MAGNITUDE = 1e9
 

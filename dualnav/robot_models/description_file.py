@@ -63,7 +63,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from dualnav.errors import RobotDescriptionError
+from dualnav.errors import MAX_MAGNITUDE, MAX_START_JOINT, RobotDescriptionError
 from dualnav.robot_models.description import (
     FingerDescription,
     HandDescription,
@@ -76,9 +76,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
-
-#: Largest magnitude of a number in a description [m, deg, rad]: beyond it squares overflow.
-MAX_MAGNITUDE = 1e12
 
 EXAMPLE_ROBOT_DATA = "@example-robot-data"
 """The ``package_dirs`` entry that stands for example-robot-data's ``share/`` directory."""
@@ -342,14 +339,10 @@ def parse_description(data: Mapping[str, Any], base: Path, source: str) -> Robot
     )
 
 
-#: Largest neutral joint value [rad or m] (a continuous joint's angle may exceed 2 pi).
-MAX_NEUTRAL_JOINT = 1e6
-
-
 def _joint_value(reader: _Reader, value: Any, where: str) -> float:
     number = reader.number(value, where)
-    if abs(number) > MAX_NEUTRAL_JOINT:
-        raise reader.fail(where, value, f"a joint value of magnitude <= {MAX_NEUTRAL_JOINT:g}")
+    if abs(number) > MAX_START_JOINT:
+        raise reader.fail(where, value, f"a joint value of magnitude <= {MAX_START_JOINT:g}")
     return number
 
 

@@ -26,7 +26,7 @@ from typing import TypeVar
 import numpy as np
 import pinocchio as pin
 
-from dualnav.errors import RobotDescriptionError
+from dualnav.errors import MAX_MAGNITUDE, RobotDescriptionError
 
 T = TypeVar("T")
 
@@ -105,11 +105,6 @@ def _parse(urdf: Path, source: str) -> ElementTree.Element:
     return root
 
 
-#: Largest magnitude of a URDF origin coordinate [m or rad] or velocity limit: beyond it
-#: squares overflow and nothing physical needs it (as for the scenario files).
-MAX_URDF_MAGNITUDE = 1e12
-
-
 def _check_origins(root: ElementTree.Element, urdf: Path, source: str) -> None:
     """Every ``<origin xyz rpy>`` is three finite numbers of sane magnitude."""
     for parent in root.iter():
@@ -123,12 +118,12 @@ def _check_origins(root: ElementTree.Element, urdf: Path, source: str) -> None:
                 except ValueError:
                     values = []
                 if len(values) != 3 or not all(
-                    math.isfinite(v) and abs(v) <= MAX_URDF_MAGNITUDE for v in values
+                    math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in values
                 ):
                     owner = f"{parent.tag} {parent.get('name', '?')!r}"
                     raise RobotDescriptionError(
                         f"{source}: URDF {urdf.name}: {owner}: origin {key} = {text!r}: "
-                        f"expected three finite numbers of magnitude <= {MAX_URDF_MAGNITUDE:g}"
+                        f"expected three finite numbers of magnitude <= {MAX_MAGNITUDE:g}"
                     )
 
 
@@ -176,14 +171,10 @@ def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
                     "lower < upper"
                 )
         velocity = _float_attribute(limit, "velocity")
-        if (
-            velocity is None
-            or not np.isfinite(velocity)
-            or not 0.0 < velocity <= MAX_URDF_MAGNITUDE
-        ):
+        if velocity is None or not np.isfinite(velocity) or not 0.0 < velocity <= MAX_MAGNITUDE:
             raise RobotDescriptionError(
                 f"{where}: velocity limit = {limit.get('velocity')!r}: expected a number > 0 "
-                f"and <= {MAX_URDF_MAGNITUDE:g}"
+                f"and <= {MAX_MAGNITUDE:g}"
             )
     return UrdfJoints(tuple(mimics), tuple(continuous))
 
