@@ -45,7 +45,7 @@ from dualnav.control.planar_scenario import (
     PlanarScenario,
     load_planar_scenario,
 )
-from dualnav.control.schema import check_duration
+from dualnav.control.schema import check_run_arguments
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter
 from dualnav.navigation.core import wrap_angle
@@ -92,16 +92,15 @@ def simulate_planar(
             f"simulate_planar: scenario is a {type(scenario).__name__}: expected a "
             "PlanarScenario (from load_planar_scenario), a scenario file or a built-in name"
         )
-    if progress is not None and not callable(progress):
-        raise InvalidParameter(
-            f"simulate_planar: progress = {progress!r}: expected None or a function"
-        )
-    length = check_duration(duration, scenario.duration, "simulate_planar")
-    if length / scenario.dt > MAX_OUTPUT_ROWS:
-        raise InvalidParameter(
-            f"simulate_planar: duration = {length:g} s at dt = {scenario.dt:g} s is "
-            f"{length / scenario.dt:.3g} output rows: expected at most {MAX_OUTPUT_ROWS:g}"
-        )
+    length = check_run_arguments(
+        "simulate_planar",
+        duration,
+        scenario.duration,
+        scenario.dt,
+        MAX_OUTPUT_ROWS,
+        "output rows",
+        progress=progress,
+    )
     run = _LAW_RUNNERS[scenario.law](scenario, length, progress)
     return run.execute()
 

@@ -26,7 +26,7 @@ from dualnav.control.robot_scenario import (
     load_robot_scenario,
     robot_reference,
 )
-from dualnav.control.schema import check_duration
+from dualnav.control.schema import check_run_arguments
 from dualnav.errors import InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
@@ -84,17 +84,16 @@ def simulate_robot(
             f"simulate_robot: robot = {robot!r}: expected None (the scenario's), a Robot "
             "(from load_robot), a bundled robot name or a description file"
         )
-    for name, callback in (("progress", progress), ("on_tick", on_tick)):
-        if callback is not None and not callable(callback):
-            raise InvalidParameter(
-                f"simulate_robot: {name} = {callback!r}: expected None or a function"
-            )
-    duration = check_duration(duration, scenario.duration, "simulate_robot")
-    if duration / scenario.dt > MAX_TICKS:
-        raise InvalidParameter(
-            f"simulate_robot: duration = {duration:g} s at dt = {scenario.dt:g} s is "
-            f"{duration / scenario.dt:.3g} ticks: expected at most {MAX_TICKS:g}"
-        )
+    duration = check_run_arguments(
+        "simulate_robot",
+        duration,
+        scenario.duration,
+        scenario.dt,
+        MAX_TICKS,
+        "ticks",
+        progress=progress,
+        on_tick=on_tick,
+    )
     controller = Controller(robot, scenario)
     n_ticks = int(math.floor(duration / scenario.dt + 1e-9))
     ticks: list[Tick] = []

@@ -212,16 +212,37 @@ def check_vector(value: Any, where: str, length: int, unit: str = "") -> list[fl
     return [check_number(v, f"{where}[{i}]", unit=unit) for i, v in enumerate(value)]
 
 
-def check_duration(duration: Any, scenario_duration: float, call: str) -> float:
-    """The duration [s] of a run: ``duration`` (an override) if given, else the scenario's.
+def check_run_arguments(
+    call: str,
+    duration: Any,
+    scenario_duration: float,
+    dt: float,
+    max_steps: float,
+    steps: str,
+    **callbacks: Any,
+) -> float:
+    """The duration [s] of a run (``duration`` if given, else the scenario's), checked.
+
+    Args:
+        call: the function's name, for the messages.
+        duration: the caller's override, or ``None``.
+        scenario_duration: the scenario's duration [s].
+        dt: the scenario's output interval or control period [s].
+        max_steps: most ``duration / dt`` allowed.
+        steps: what a ``dt`` is, for the message (``"output rows"``, ``"ticks"``).
+        **callbacks: each must be ``None`` or callable.
 
     Raises:
         InvalidParameter: ``duration`` is not a finite number > 0 of at most
-            :data:`MAX_MAGNITUDE` [s].
+            :data:`~dualnav.errors.MAX_MAGNITUDE` [s], gives more than ``max_steps``, or a
+            callback is not callable.
     """
+    for name, callback in callbacks.items():
+        if callback is not None and not callable(callback):
+            raise InvalidParameter(f"{call}: {name} = {callback!r}: expected None or a function")
     if duration is None:
-        return scenario_duration
-    if (
+        length = scenario_duration
+    elif (
         isinstance(duration, (bool, np.bool_))
         or not isinstance(duration, numbers.Real)  # int, float and numpy's real scalars
         or not (math.isfinite(float(duration)) and 0.0 < float(duration) <= MAX_MAGNITUDE)
@@ -230,4 +251,11 @@ def check_duration(duration: Any, scenario_duration: float, call: str) -> float:
             f"{call}: duration = {describe(duration)}: expected None (the scenario's) or a "
             f"finite number > 0 [s]"
         )
-    return float(duration)
+    else:
+        length = float(duration)
+    if length / dt > max_steps:
+        raise InvalidParameter(
+            f"{call}: duration = {length:g} s at dt = {dt:g} s is {length / dt:.3g} {steps}: "
+            f"expected at most {max_steps:g}"
+        )
+    return length
