@@ -127,15 +127,20 @@ def _check_origins(root: ElementTree.Element, urdf: Path, source: str) -> None:
                     )
 
 
-def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
+def check_urdf_joints(
+    urdf: Path, source: str, root: ElementTree.Element | None = None
+) -> UrdfJoints:
     """Check that ``urdf`` is well-formed XML and every movable joint has usable limits.
+
+    ``root``: the URDF already parsed (by :func:`build_models`), else it is read here.
 
     Raises:
         RobotDescriptionError: malformed XML, a xacro file, a floating or planar joint, a
             revolute/prismatic joint without finite limits ``lower < upper``, or a movable
             joint without a velocity limit ``> 0``; the message names the joint.
     """
-    root = _parse(urdf, source)
+    if root is None:
+        root = _parse(urdf, source)
     _check_not_xacro(root, urdf, source)
     _check_origins(root, urdf, source)
     mimics, continuous = [], []
@@ -179,13 +184,14 @@ def check_urdf_joints(urdf: Path, source: str) -> UrdfJoints:
     return UrdfJoints(tuple(mimics), tuple(continuous))
 
 
-def _unbounded_revolute_text(urdf: Path, continuous: tuple[str, ...], source: str) -> str:
+def _unbounded_revolute_text(
+    urdf: Path, root: ElementTree.Element, continuous: tuple[str, ...], source: str
+) -> str:
     """The URDF with its continuous joints made revolute without position limits.
 
-    Relative mesh file names are made absolute (relative to the URDF's folder), since the
-    text is parsed without a file.
+    ``root`` is the parsed URDF, changed in place. Relative mesh file names are made
+    absolute (relative to the URDF's folder), since the text is parsed without a file.
     """
-    root = _parse(urdf, source)
     for joint in root.findall("joint"):
         if joint.get("name") in continuous:
             joint.set("type", "revolute")
@@ -260,10 +266,11 @@ def build_models(
         RobotDescriptionError: the URDF cannot be loaded; the message says why (urdfdom's
             reason, a missing mesh, a joint without limits ...).
     """
-    joints = check_urdf_joints(urdf, source)
+    root = _parse(urdf, source)  # once, for the checks and a rewrite
+    joints = check_urdf_joints(urdf, source, root)
     dirs = [str(d) for d in package_dirs] or [str(urdf.parent)]
     if joints.continuous:
-        text = _unbounded_revolute_text(urdf, joints.continuous, source)
+        text = _unbounded_revolute_text(urdf, root, joints.continuous, source)
 
         def build() -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
             model = pin.buildModelFromXML(text)
