@@ -12,14 +12,14 @@ them once, at set-up; the tick only evaluates what they built.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from dualnav.control.planar_checks import final_goals, warn_follower_goal_in_obstacles
 from dualnav.control.robot_scenario import RobotScenario
-from dualnav.errors import ConstraintViolation, DualnavWarning, ScenarioError
+from dualnav.errors import ConstraintViolation, ScenarioError
 from dualnav.kinematics import FingertipCone, FingertipSector
 from dualnav.navigation import (
     ConeSector,
@@ -114,41 +114,17 @@ def build_hand_navigation(
     navigation = NonholonomicNavigation(
         params, goals_list, formations, scenario.obstacles, names=hand_names
     )
-    _warn_followers_unreachable(navigation, scenario, hand_names, start_states)
-    return "nonholonomic", navigation
-
-
-def _warn_followers_unreachable(
-    navigation: NonholonomicNavigation,
-    scenario: RobotScenario,
-    hand_names: list[str],
-    start_states: np.ndarray,
-) -> None:
-    """Warn about a follower whose goal, once its leaders stand at theirs, is in an obstacle.
-
-    The planar scenarios warn the same way (a static goal in an obstacle is refused).
-    """
-    if not scenario.obstacles:
-        return
-    poses = np.array(start_states, dtype=float)
-    followers = [i for i, n in enumerate(hand_names) if (s := scenario.hands.get(n)) and s.follow]
-    for i in range(len(hand_names)):
-        if i not in followers:
-            poses[i] = navigation.goal(i, poses)
-    for _ in followers:  # chains of followers settle in as many passes
-        for i in followers:
-            poses[i] = navigation.goal(i, poses)
-    for i in followers:
-        for j, obstacle in enumerate(scenario.obstacles):
-            if obstacle.clearance(poses[i, :2]) < -1e-12:
-                warnings.warn(
-                    f"arms.{hand_names[i]}: its goal once its leader is at its own, "
-                    f"{np.round(poses[i], 6).tolist()}, lies inside obstacles[{j}] (center "
-                    f"{obstacle.center.tolist()}, radius {obstacle.radius:g}) by "
-                    f"{-obstacle.clearance(poses[i, :2]):.3g} m: it cannot reach it",
-                    DualnavWarning,
-                    stacklevel=5,
+    follows = [spec.follow if (spec := scenario.hands.get(n)) else None for n in hand_names]
+    if scenario.obstacles and any(follows):
+        # the planar scenarios' rule: a follower's goal in an obstacle is warned
+        for name, follow, goal in zip(
+            hand_names, follows, final_goals(hand_names, goals_list, follows), strict=True
+        ):
+            if follow is not None and goal is not None:
+                warn_follower_goal_in_obstacles(
+                    f"arms.{name}", goal, scenario.obstacles, stacklevel=4
                 )
+    return "nonholonomic", navigation
 
 
 def check_finger_names(robot_name: str, hands: list[Any], scenario: RobotScenario) -> None:

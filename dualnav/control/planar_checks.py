@@ -8,7 +8,8 @@ agent's law can be evaluated at its start (EQUATIONS.md §0: no factor ``<= 0``)
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,9 +17,16 @@ from dualnav.control.flat_start import warn_flat_fingers
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter, ScenarioError
 
 if TYPE_CHECKING:  # the scenario module calls these checks
-    from dualnav.control.planar_scenario import PlanarAgent, PlanarScenario
+    from dualnav.control.planar_scenario import Follow, PlanarAgent, PlanarScenario
 
-__all__ = ["check_follow", "check_goals", "check_names", "check_start", "final_goals"]
+__all__ = [
+    "check_follow",
+    "check_goals",
+    "check_names",
+    "check_start",
+    "final_goals",
+    "warn_follower_goal_in_obstacles",
+]
 
 
 def check_names(agents: tuple[PlanarAgent, ...]) -> None:
@@ -61,28 +69,61 @@ def check_follow(agents: tuple[PlanarAgent, ...]) -> None:
             chain.append(nxt)
 
 
-def final_goals(scenario: PlanarScenario) -> list[np.ndarray | None]:
+def final_goals(
+    names: Sequence[str],
+    goals: Sequence[Any],
+    follows: Sequence[Follow | None],
+) -> list[np.ndarray | None]:
     """Each agent's goal once its leaders stand at theirs (a follower's ``M g + o``, §A.3).
 
-    ``None`` for agents without a goal (fingers without one).
-    """
-    by_name = {a.name: a for a in scenario.agents}
-    out: dict[str, np.ndarray | None] = {}
+    Args:
+        names: the agents' names (``follow.agent`` refers to them).
+        goals: each agent's own goal, or ``None`` (followers; fingers without one).
+        follows: each agent's formation on its leader, or ``None``; the chains have no cycle
+            (:func:`check_follow`).
 
-    def goal_of(agent: PlanarAgent) -> np.ndarray | None:
-        if agent.name not in out:
-            if agent.follow is None:
-                out[agent.name] = None if agent.goal is None else np.array(agent.goal, float)
-            else:  # the chains have no cycle (_check_follow)
-                leader = goal_of(by_name[agent.follow.agent])
-                out[agent.name] = (
+    Returns:
+        One goal per agent, ``None`` where there is none. Planar and robot scenarios alike.
+    """
+    index = {name: i for i, name in enumerate(names)}
+    out: dict[int, np.ndarray | None] = {}
+
+    def goal_of(i: int) -> np.ndarray | None:
+        if i not in out:
+            follow = follows[i]
+            if follow is None:
+                out[i] = None if goals[i] is None else np.array(goals[i], float)
+            else:
+                leader = goal_of(index[follow.agent])
+                out[i] = (
                     None
                     if leader is None
-                    else np.array(agent.follow.matrix) @ leader + np.array(agent.follow.offset)
+                    else np.array(follow.matrix) @ leader + np.array(follow.offset)
                 )
-        return out[agent.name]
+        return out[i]
 
-    return [goal_of(a) for a in scenario.agents]
+    return [goal_of(i) for i in range(len(names))]
+
+
+def warn_follower_goal_in_obstacles(
+    where: str, goal: np.ndarray, obstacles: Sequence[Any], stacklevel: int
+) -> None:
+    """Warn if a follower's final goal lies inside an obstacle: legal, but never reached.
+
+    A static goal there is refused instead (its agent could never get there either, and
+    nothing moves it).
+    """
+    for j, obstacle in enumerate(obstacles):
+        clearance = obstacle.clearance(goal[:2])
+        if clearance < -1e-12:  # a goal on the boundary is the papers' own case (§A.8)
+            warnings.warn(
+                f"{where}: its goal once its leader is at its own, "
+                f"{np.round(goal, 6).tolist()}, lies inside obstacles[{j}] (center "
+                f"{obstacle.center.tolist()}, radius {obstacle.radius:g}) by "
+                f"{-clearance:.3g} m: it cannot reach it",
+                DualnavWarning,
+                stacklevel=stacklevel + 1,
+            )
 
 
 def check_goals(scenario: PlanarScenario) -> None:
@@ -91,29 +132,27 @@ def check_goals(scenario: PlanarScenario) -> None:
     A goal inside an obstacle or outside the workspace is refused; a follower's final goal
     inside an obstacle, and goals that overlap, are warned.
     """
-    goals = final_goals(scenario)
-    for i, agent in enumerate(scenario.agents):
+    agents = scenario.agents
+    goals = final_goals(
+        [a.name for a in agents], [a.goal for a in agents], [a.follow for a in agents]
+    )
+    for i, agent in enumerate(agents):
         goal = goals[i]
         if goal is None:
             continue
         goal_xy = goal[:2]
+        if agent.follow is not None:  # its goal moves with its leader
+            warn_follower_goal_in_obstacles(
+                f"agents[{i}] ({agent.name})", goal, scenario.obstacles, stacklevel=4
+            )
         for j, obstacle in enumerate(scenario.obstacles):
             # A goal on the boundary is the papers' own case (§A.8); strictly inside is not.
-            if obstacle.clearance(goal_xy) < -1e-12:
-                where = (
-                    f"agents[{i}].goal = {list(agent.goal or ())!r} ({agent.name}) lies"
-                    if agent.follow is None
-                    else f"agents[{i}] ({agent.name}): its goal once its leader is at its own, "
-                    f"{np.round(goal, 6).tolist()}, lies"
-                )
-                message = (
-                    f"{where} inside obstacles[{j}] (center {obstacle.center.tolist()}, radius "
+            if agent.follow is None and obstacle.clearance(goal_xy) < -1e-12:
+                raise ScenarioError(
+                    f"agents[{i}].goal = {list(agent.goal or ())!r} ({agent.name}) lies inside "
+                    f"obstacles[{j}] (center {obstacle.center.tolist()}, radius "
                     f"{obstacle.radius:g}) by {-obstacle.clearance(goal_xy):.3g} m"
                 )
-                if agent.follow is None:
-                    raise ScenarioError(message)
-                # a follower's goal moves with its leader: legal, but it never gets there
-                warnings.warn(f"{message}: it cannot reach it", DualnavWarning, stacklevel=4)
         if scenario.law == "dynamic":
             radius_w = scenario.law_params().workspace_radius
             if float(np.linalg.norm(goal_xy)) >= radius_w:
@@ -123,7 +162,6 @@ def check_goals(scenario: PlanarScenario) -> None:
                 )
     if scenario.law == "fingers":
         return  # fingers keep no distance to one another unless a spacing says so (§B.6)
-    agents = scenario.agents
     for i in range(len(agents)):
         for j in range(i + 1, len(agents)):
             gi, gj = goals[i], goals[j]
