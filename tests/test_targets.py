@@ -9,7 +9,7 @@ import pytest
 
 from dualnav.control.targets import (
     GOAL_STEP_FRACTION,
-    fingertip_target,
+    finger_targets,
     saturate_unicycle,
     stable_target,
 )
@@ -33,18 +33,40 @@ def _law(goal: tuple[float, float], k: float = 2.0) -> FingerNavigation:
     return FingerNavigation(FingerParams(k=k, K=1.0), [sector], [goal])
 
 
+def _targets(law: FingerNavigation, rows: list[list[float]], max_speed: float, dt: float):
+    """``finger_targets`` on one hand: ``(law (12), targets, phi, status)``."""
+    n, d = law.goals.shape
+    out = (np.zeros((n, d)), np.zeros((n, d)), np.ones(n), np.zeros(n, dtype=np.int64))
+    extra = (np.zeros(n), np.zeros(n, dtype=np.int64))
+    rows_arr = np.array(rows, dtype=float)
+    finger_targets(rows_arr, law.kernel_args, -law.params.K, max_speed, dt, *out, *extra)
+    return out
+
+
 def test_fingertip_target_moves_at_most_the_goal_fraction_per_period() -> None:
     law = _law((0.06, 0.0))
     rows = [[0.05, 0.01]]
     u = [-law.params.K * g for g in law.phi_and_gradient(0, rows)[1]]
     dt = 0.002
-    target = fingertip_target(law, 0, rows, u, [0.06, 0.0], 10.0, dt)
+    controls, targets, phi, status = _targets(law, rows, 10.0, dt)
+    assert status[0] == 0 and phi[0] == law.phi_and_gradient(0, rows)[0]
+    assert controls[0].tolist() == u  # law (12) itself, as the Python method gives it
+    target = targets[0]
     step = math.hypot(*target) * dt
     assert step <= GOAL_STEP_FRACTION * math.dist(rows[0], [0.06, 0.0]) * (1 + 1e-12)
+    assert step >= GOAL_STEP_FRACTION * math.dist(rows[0], [0.06, 0.0]) * (1 - 1e-12)
     # the direction is law (12)'s
     assert target[0] * u[1] == pytest.approx(target[1] * u[0], abs=1e-15)
-    slow = fingertip_target(law, 0, rows, u, [0.06, 0.0], 1e-3, dt)
+    slow = _targets(law, rows, 1e-3, dt)[1][0]
     assert math.hypot(*slow) == pytest.approx(1e-3)
+
+
+def test_a_finger_outside_its_set_is_reported_not_commanded() -> None:
+    law = _law((0.06, 0.0))
+    rows = [[0.15, 0.0]]  # beyond d_max = 0.1
+    controls, targets, phi, status = _targets(law, rows, 10.0, 0.002)
+    assert status[0] != 0 and phi[0] == 1.0
+    assert not controls.any() and not targets.any()
 
 
 def test_stable_target_halves_a_step_that_overshoots_a_stopping_point() -> None:
@@ -54,12 +76,22 @@ def test_stable_target_halves_a_step_that_overshoots_a_stopping_point() -> None:
     grid = np.linspace(0.05, 0.0999, 20000)
     slopes = [law.phi_and_gradient(0, [[x, 0.0]])[1][0] for x in grid]
     stop = grid[int(np.argmax(np.asarray(slopes) > 0.0))]  # grad changes sign there
-    rows = [[stop - 1e-3, 0.0]]
+    rows = np.array([[stop - 1e-3, 0.0]])
     dt = 1.0
     big = [2e-3 / dt, 0.0]  # would land 1 mm beyond the stopping point
-    out = stable_target(law, 0, rows, big, dt)
+    out = np.array(big)
+    stable_target(0, rows, out, law.kernel_args, dt)
     assert 0.0 < out[0] < big[0]
     landed = [[rows[0][0] + out[0] * dt, 0.0]]
     assert law.phi_and_gradient(0, landed)[1][0] <= 0.0  # the law there still points ahead
-    small = [1e-4 / dt, 0.0]
-    assert stable_target(law, 0, rows, small, dt) == small
+    small = np.array([1e-4 / dt, 0.0])
+    stable_target(0, rows, small, law.kernel_args, dt)
+    assert small.tolist() == [1e-4 / dt, 0.0]
+
+
+def test_a_step_out_of_the_set_is_halved_until_it_stays_in() -> None:
+    law = _law((0.2, 0.0), k=2.0)
+    rows = np.array([[0.099, 0.0]])
+    out = np.array([0.05, 0.0])  # one period of 0.1 s would leave d_max = 0.1 by 4 mm
+    stable_target(0, rows, out, law.kernel_args, 0.1)
+    assert 0.0 <= rows[0, 0] + out[0] * 0.1 < 0.1

@@ -46,7 +46,7 @@ from dualnav.control.start_checks import (
     warn_outside_limits,
     work_plane,
 )
-from dualnav.control.targets import fingertip_target, saturate_unicycle
+from dualnav.control.targets import finger_targets, saturate_unicycle
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
@@ -212,7 +212,18 @@ class Controller:
         self.finger_laws = build_finger_laws(
             self.hands, self.fingers, self.finger_params, positions, self._unreachable_sets
         )
-        self._finger_goal_rows = [law.goals.tolist() for law, _ in self.finger_laws]
+        # per hand, the outputs of control.targets.finger_targets, written in place each tick
+        self._finger_outputs = [
+            (
+                np.zeros(law.goals.shape),  # law (12)
+                np.zeros(law.goals.shape),  # the targets sent to the QP
+                np.ones(len(idx)),  # phi
+                np.zeros(len(idx), dtype=np.int64),  # status
+                np.zeros(len(idx)),  # the failed factor's value
+                np.zeros(len(idx), dtype=np.int64),  # the other finger of a spacing factor
+            )
+            for law, idx in self.finger_laws
+        ]
         for law, idx in self.finger_laws:
             rows = positions[idx[0] : idx[0] + len(idx), : law.goals.shape[1]].tolist()
             labels = [self.fingers[i].label for i in idx]
@@ -343,30 +354,26 @@ class Controller:
         n_f = len(self.fingers)
         finger_controls = np.zeros((n_f, self._finger_dim))
         finger_phi = np.ones(n_f)  # 1 where the law cannot be evaluated (held fingers)
-        max_speed = self.scenario.finger_max_speed
+        max_speed, dt = self.scenario.finger_max_speed, self.dt
         targets = self._finger_targets
-        for (law, idx), goal_rows in zip(self.finger_laws, self._finger_goal_rows, strict=True):
-            ldim = law.goals.shape[1]
+        for (law, idx), outputs in zip(self.finger_laws, self._finger_outputs, strict=True):
+            commanded, sent, phi, status, values, others = outputs
+            ldim = sent.shape[1]
             hand = slice(idx[0], idx[0] + len(idx))  # a hand's fingers are consecutive
-            rows = positions[hand, :ldim].tolist()  # Python floats: the law's hot path
-            gain = -law.params.K
-            commanded, sent = [], []  # law (12) and its saturation, one row per finger
-            for j, i in enumerate(idx):
-                try:
-                    phi_j, gradient, _ = law.phi_and_gradient(j, rows)
-                except ConstraintViolation as exc:
-                    reasons.append(f"{exc}; holding it")  # the factor names the finger
-                    if held_agents is not None:
-                        held_agents.append(self.fingers[i].label)
-                    commanded.append([0.0] * ldim)
-                    sent.append([0.0] * ldim)
-                    continue
-                finger_phi[i] = phi_j
-                u = [gain * g for g in gradient]
-                commanded.append(u)
-                # capped and checked for overshoot: the discrete-time limits of law (12)
-                sent.append(fingertip_target(law, j, rows, u, goal_rows[j], max_speed, self.dt))
+            rows = np.ascontiguousarray(positions[hand, :ldim])
+            # law (12), capped and checked for overshoot (the discrete-time limits of the law)
+            if finger_targets(rows, law.kernel_args, -law.params.K, max_speed, dt, *outputs):
+                for j in np.flatnonzero(status).tolist():
+                    try:
+                        law.raise_violation(
+                            j, rows, int(status[j]), float(values[j]), int(others[j])
+                        )
+                    except ConstraintViolation as exc:
+                        reasons.append(f"{exc}; holding it")  # the factor names the finger
+                        if held_agents is not None:
+                            held_agents.append(self.fingers[idx[j]].label)
             finger_controls[hand, :ldim] = commanded
+            finger_phi[hand] = phi
             targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
         if self.finger_task is not None:
             self.finger_task.set_target_velocities(targets)

@@ -9,23 +9,28 @@ limits. Two things are added between the two (README, design section):
   uniform time scaling keeps the path (the ratio ``u / omega``) and the signs the law chose;
 * **fingertips**: law (12)'s velocity capped at ``max_speed`` and at
   :data:`GOAL_STEP_FRACTION` of the distance to the goal per period, then halved until the
-  law where the step leads does not point back (:func:`fingertip_target`): the
+  law where the step leads does not point back (:func:`finger_targets`): the
   discrete-time stability of law (12) near its goal and near interior stopping points.
+
+The fingertips' part is compiled (numba, as the law it calls): one call per hand and tick.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
 
-from dualnav.errors import ConstraintViolation
+import numpy as np
+from numba import njit
+
+from dualnav.navigation.finger_kernel import OK, finger_phi
 
 __all__ = [
     "GOAL_STEP_FRACTION",
     "MAX_TARGET_HALVINGS",
     "STABLE_CHECK_STEP",
-    "fingertip_target",
+    "finger_targets",
     "saturate_unicycle",
+    "stable_target",
 ]
 
 #: A fingertip's velocity target moves it at most this fraction of its distance to the goal
@@ -51,39 +56,9 @@ def saturate_unicycle(
     return scale * speed, scale * turn
 
 
-def fingertip_target(
-    law: Any,
-    j: int,
-    rows: list[list[float]],
-    u: list[float],
-    goal: list[float],
-    max_speed: float,
-    dt: float,
-) -> list[float]:
-    r"""The velocity target [m/s] sent to the QP for finger ``j`` of a hand, law (12) being ``u``.
-
-    Args:
-        law: the hand's finger law (:class:`~dualnav.navigation.FingerLaw`).
-        j: the finger's index in the hand.
-        rows: the hand's fingertip positions relative to the hand [m], as lists.
-        u: law (12)'s velocity :math:`-K\nabla\phi_j` at ``rows`` [m/s].
-        goal: the finger's goal relative to the hand [m].
-        max_speed: the fingertips' speed limit [m/s].
-        dt: the control period [s].
-
-    ``u`` capped at ``min(max_speed, GOAL_STEP_FRACTION |r_j - goal| / dt)``, then
-    :func:`stable_target`.
-    """
-    norm = math.sqrt(sum(c * c for c in u))
-    cap = min(max_speed, (GOAL_STEP_FRACTION / dt) * math.dist(rows[j], goal))
-    target = [c * (cap / norm) for c in u] if norm > cap else u
-    return stable_target(law, j, rows, target, dt)
-
-
-def stable_target(
-    law: Any, j: int, rows: list[list[float]], target: list[float], dt: float
-) -> list[float]:
-    """``target`` halved until law (12) where it leads in one period does not point back.
+@njit(cache=True)
+def stable_target(j: int, rows: np.ndarray, target: np.ndarray, law: tuple, dt: float) -> None:
+    """``target`` [m/s] halved, in place, until law (12) where it leads does not point back.
 
     Near an interior stopping point by a barrier (a goal outside the set) the law is
     stiff: sampled at dt, a step can overshoot the critical point, and the next one
@@ -91,21 +66,96 @@ def stable_target(
     velocity limits). The planar simulator's test, applied to the tick: the target is
     kept if the law at ``rows[j] + target dt`` (the other fingers where they are) does
     not reverse it, else halved, at most :data:`MAX_TARGET_HALVINGS` times (then 0).
-    Steps below :data:`STABLE_CHECK_STEP` are not checked.
+    Steps below :data:`STABLE_CHECK_STEP` are not checked. ``rows`` (``(n, d)``
+    positions relative to the hand [m]) and ``law`` (``FingerLaw.kernel_args``) are those
+    of :func:`~dualnav.navigation.finger_kernel.finger_phi`.
     """
-    if sum(c * c for c in target) * dt * dt <= STABLE_CHECK_STEP**2:
-        return target
-    moved = list(rows)
+    d = target.shape[0]
+    size2 = 0.0
+    for c in range(d):
+        size2 += target[c] * target[c]
+    if size2 * dt * dt <= STABLE_CHECK_STEP * STABLE_CHECK_STEP:
+        return
+    moved = rows.copy()
+    grad = np.empty(d)
     for _ in range(MAX_TARGET_HALVINGS):
-        moved[j] = [p + c * dt for p, c in zip(rows[j], target, strict=True)]
-        try:
-            gradient = law.phi_and_gradient(j, moved)[1]
-        except ConstraintViolation:  # the step would leave the set
-            gradient = None
-        # law (12) there is -K grad: it keeps the direction iff grad . target <= 0
-        if gradient is not None:
-            slope = sum(g * c for g, c in zip(gradient, target, strict=True))
+        for c in range(d):
+            moved[j, c] = rows[j, c] + target[c] * dt
+        # law (12) there is -K grad: it keeps the direction iff grad . target <= 0; a step
+        # that would leave the set (status not OK) is halved
+        if finger_phi(j, moved, law, grad)[0] == OK:
+            slope = 0.0
+            for c in range(d):
+                slope += grad[c] * target[c]
             if slope <= 0.0:
-                return target
-        target = [0.5 * c for c in target]
-    return [0.0] * len(target)
+                return
+        for c in range(d):
+            target[c] *= 0.5
+    for c in range(d):
+        target[c] = 0.0
+
+
+@njit(cache=True)
+def finger_targets(
+    rows: np.ndarray,
+    law: tuple,
+    gain: float,
+    max_speed: float,
+    dt: float,
+    controls: np.ndarray,
+    targets: np.ndarray,
+    phi: np.ndarray,
+    status: np.ndarray,
+    values: np.ndarray,
+    others: np.ndarray,
+) -> int:
+    r"""Law (12) and the velocity targets [m/s] sent to the QP, for every finger of a hand.
+
+    Args:
+        rows: the hand's fingertip positions relative to the hand [m], ``(n, d)``.
+        law: the hand's finger law's data, ``FingerLaw.kernel_args`` (as
+            :func:`~dualnav.navigation.finger_kernel.finger_phi`).
+        gain: :math:`-K` of law (12) [1/s].
+        max_speed: the fingertips' speed limit [m/s].
+        dt: the control period [s].
+        controls: output, law (12) :math:`u_j = -K\nabla\phi_j`, ``(n, d)`` (0 where the
+            law cannot be evaluated).
+        targets: output, ``(n, d)``: ``u_j`` capped at ``min(max_speed,
+            GOAL_STEP_FRACTION |r_j - goal_j| / dt)``, then :func:`stable_target`.
+        phi: output, :math:`\phi_j` (1 where the law cannot be evaluated).
+        status: output, ``finger_phi``'s status per finger (``OK`` = 0 where evaluated).
+        values: output, the failed factor's value per finger (``finger_phi``).
+        others: output, the other finger of a failed spacing factor (else -1).
+
+    Returns:
+        The number of fingers whose law could not be evaluated (``status`` not ``OK``).
+    """
+    n, d = rows.shape
+    goals = law[0]
+    grad = np.empty(d)
+    failed = 0
+    for j in range(n):
+        result = finger_phi(j, rows, law, grad)
+        status[j], values[j], others[j] = result[0], result[3], result[4]
+        if result[0] != OK:
+            failed += 1
+            phi[j] = 1.0
+            for c in range(d):
+                controls[j, c] = 0.0
+                targets[j, c] = 0.0
+            continue
+        phi[j] = result[1]
+        norm2 = 0.0
+        dist2 = 0.0
+        for c in range(d):
+            u = gain * grad[c]
+            controls[j, c] = u
+            norm2 += u * u
+            e = rows[j, c] - goals[j, c]
+            dist2 += e * e
+        norm = math.sqrt(norm2)
+        cap = min(max_speed, (GOAL_STEP_FRACTION / dt) * math.sqrt(dist2))
+        for c in range(d):
+            targets[j, c] = controls[j, c] * (cap / norm) if norm > cap else controls[j, c]
+        stable_target(j, rows, targets[j], law, dt)
+    return failed

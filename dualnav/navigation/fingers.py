@@ -21,7 +21,8 @@ with the extended obstacle function eq. (10) (§B.3),
 :math:`\nabla\theta_i = [-y_i, x_i]/\rho_i^2` (§B.2), and, with a spacing :math:`s` (§B.6), the
 collision factors :math:`\sigma_{ij} = \|q_i - q_j\|^2 - s^2` against the other fingertips'
 measured positions. The gradient is the §0 log-domain formula over the individual factors,
-evaluated on Python floats (see :func:`log_domain_phi`). Laws (11)/(12):
+compiled in :mod:`dualnav.navigation.finger_kernel` (this module keeps the checks and the
+messages). Laws (11)/(12):
 :math:`u_{i0} = -K\,\nabla_{q_{i0}}\phi_i`.
 """
 
@@ -35,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import ConstraintViolation, InvalidParameter
+from dualnav.navigation import finger_kernel
 from dualnav.navigation.core import NavigationValue, wrap_angle
 from dualnav.navigation.sector import FingerMargins, FingerParams, Sector
 
@@ -46,52 +48,9 @@ __all__ = [
     "FingerNavigation",
     "FingerParams",
     "Sector",
-    "log_domain_weights",
 ]
 
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
-
-
-def log_domain_weights(
-    goal_term: float, factors: Sequence[float], k: float
-) -> tuple[float, float, list[float], float]:
-    r"""The §0 formula of :func:`dualnav.navigation.core.navigation_function`, on floats.
-
-    .. math::
-
-        L = \operatorname{logaddexp}(k\ln N, \ln B), \quad c = e^{-L/k}, \quad \phi = N c,
-        \quad \nabla\phi = a\,\nabla N - \sum_m w_m \nabla b_m, \quad
-        a = c\,e^{\ln B - L}, \quad w_m = c\,\frac{N}{k}\,e^{\ln B - \ln b_m - L},
-
-    and :math:`a = B^{-1/k}`, :math:`w_m = 0` at :math:`N = 0`. Nothing divides by a factor.
-    It is the core's formula, split so that the caller combines the gradients component by
-    component with ``math``: the core's numpy operations on 2-vectors cost about 9 µs per call
-    with three factors, the whole budget of one finger in the 1 kHz loop. The caller has
-    checked every factor ``> 0`` (with a message naming it).
-
-    Returns:
-        ``(phi, a, [w_m], ln B)``.
-    """
-    logs = [math.log(b) for b in factors]
-    log_b = math.fsum(logs)
-    if goal_term <= 0.0:
-        # B^(-1/k) multiplies grad N = 0 here; capped so that a vanishing B cannot overflow.
-        return 0.0, math.exp(min(-log_b / k, 700.0)), [0.0] * len(logs), log_b
-    log_n = math.log(goal_term)
-    kl = k * log_n
-    if kl >= log_b:
-        big_l = kl + math.log1p(math.exp(log_b - kl))
-    else:
-        big_l = log_b + math.log1p(math.exp(kl - log_b))
-    c = math.exp(-big_l / k)
-    base = log_b - big_l
-    # w_m as one exponential: (c N / k) and e^(ln B - ln b_m - L) apart under- and overflow
-    # (0 * inf) when a factor is below ~1e-308, e.g. rho^2 with d_min = 0 near the hand.
-    log_scale = log_n - math.log(k) - big_l / k + base
-    # N c rounds above 1 (by an ulp or two) where N^k >> B; there phi = exp((k ln N - L)/k)
-    # is accurate and <= 1 by construction, since L >= k ln N (as in the core, §0).
-    phi = math.exp((kl - big_l) / k) if kl >= log_b else goal_term * c
-    return phi, c * math.exp(base), [math.exp(log_scale - lm) for lm in logs], log_b
 
 
 def _norm2(r: list[float]) -> float:
@@ -177,10 +136,33 @@ class FingerLaw:
         self._snames = tuple(
             tuple(f"finger {m}: spacing to finger {o}" for o in names) for m in names
         )
+        self.kernel_args = self._kernel_args()
+
+    def _kernel_args(self) -> tuple[Any, ...]:
+        """The law's data for :func:`~dualnav.navigation.finger_kernel.finger_phi`.
+
+        ``(goals, d_min^2, d_max^2, half, half^2, centres, axes, mode, s^2 or -1, k)``.
+        """
+        n = self.n_fingers
+        array = np.array
+        return (
+            np.ascontiguousarray(self.goals),
+            array(self._dmin2, dtype=float),
+            array(self._dmax2, dtype=float),
+            array(self._half, dtype=float),
+            array(self._half2, dtype=float),
+            array([getattr(s, "center", 0.0) for s in self.sectors], dtype=float),
+            array(
+                [getattr(s, "direction", np.zeros(3)) for s in self.sectors], dtype=float
+            ).reshape(n, 3),
+            self._mode(),
+            -1.0 if self._s2 is None else float(self._s2),
+            float(self._k),
+        )
 
     # --- supplied by the subclass ---------------------------------------------------------
-    def _phi(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
-        """``(phi, gradient, ln B)`` of finger ``i``; raises on a factor ``<= 0``."""
+    def _mode(self) -> int:
+        """The angle factor's kind: ``finger_kernel.PLANAR_ABS``, ``PLANAR_SIGNED`` or ``CONE``."""
         raise NotImplementedError
 
     def _angle_factor(
@@ -253,6 +235,34 @@ class FingerLaw:
             factor,
             f"distance = {distance:.6g} m, expected > spacing = {self.params.spacing} m",
         )
+
+    def raise_violation(self, i: int, rows: Any, status: int, value: float, other: int) -> None:
+        """Raise what :func:`~dualnav.navigation.finger_kernel.finger_phi` reported.
+
+        ``rows`` are the positions it was given (``(n, d)``, list or array); ``status``,
+        ``value`` and ``other`` its outputs for finger ``i`` (``status`` not ``OK``).
+
+        Raises:
+            ConstraintViolation: the factor that is ``<= 0``, named, with its value.
+            InvalidParameter: a position that is not finite.
+        """
+        r = [float(c) for c in rows[i]]
+        if status == finger_kernel.DISTANCE:
+            self._raise_distance(i, r, value)
+        if status == finger_kernel.SPACING:
+            self._raise_spacing(i, other, value, [float(c) for c in rows[other]])
+        theta = self._angle_factor(i, r, _norm2(r))[0]
+        raise ConstraintViolation(self._fnames[i][2], value, self._angle_detail(i, theta))
+
+    def _phi(self, i: int, rows: Any) -> tuple[float, list[float], float]:
+        """``(phi, gradient, ln B)`` of finger ``i``; raises on a factor ``<= 0``."""
+        grad = np.empty(self._dim)
+        status, phi, log_b, value, other = finger_kernel.finger_phi(
+            i, np.asarray(rows, dtype=float), self.kernel_args, grad
+        )
+        if status != finger_kernel.OK:
+            self.raise_violation(i, rows, status, value, other)
+        return phi, grad.tolist(), log_b
 
     # --- the law ------------------------------------------------------------------------------
     def evaluate(self, i: int, positions: ArrayLike) -> NavigationValue:
@@ -366,50 +376,9 @@ class FingerNavigation(FingerLaw):
         self._signed = params.angle == "signed"
         self._center = tuple(s.center for s in self.sectors)
 
-    def _phi(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
-        x, y = r = rows[i]
-        rho2 = x * x + y * y
-        b1 = self._dmax2[i] - rho2
-        b2 = rho2 - self._dmin2[i]
-        if not (b1 > 0.0 and b2 > 0.0):
-            self._raise_distance(i, r, rho2)
-        theta = math.atan2(y, x) - self._center[i]
-        if not -_PI < theta <= _PI:
-            theta = wrap_angle(theta)
-        tx, ty = -y / rho2, x / rho2  # grad theta (§B.2)
-        if self._signed:
-            b3 = self._half[i] - theta
-            g3x, g3y = -tx, -ty
-        else:
-            b3 = self._half2[i] - theta * theta
-            g3x, g3y = -2.0 * theta * tx, -2.0 * theta * ty
-        if not b3 > 0.0:
-            raise ConstraintViolation(self._fnames[i][2], b3, self._angle_detail(i, theta))
-        gx, gy = self._goal[i]
-        ex, ey = x - gx, y - gy
-        gamma = ex * ex + ey * ey
-        if self._s2 is None:
-            phi, a, (w1, w2, w3), log_b = log_domain_weights(gamma, (b1, b2, b3), self._k)
-            d = 2.0 * (w1 - w2)  # grad b1 = -2 r, grad b2 = +2 r
-            return phi, [2.0 * a * ex + d * x - w3 * g3x, 2.0 * a * ey + d * y - w3 * g3y], log_b
-        s2, fs, dxs, dys = self._s2, [b1, b2, b3], [], []
-        for j, (ox, oy) in enumerate(rows):
-            if j != i:
-                dx, dy = x - ox, y - oy
-                b = dx * dx + dy * dy - s2
-                if not b > 0.0:
-                    self._raise_spacing(i, j, b, rows[j])
-                fs.append(b)
-                dxs.append(dx)
-                dys.append(dy)
-        phi, a, w, log_b = log_domain_weights(gamma, fs, self._k)
-        d = 2.0 * (w[0] - w[1])
-        outx = 2.0 * a * ex + d * x - w[2] * g3x
-        outy = 2.0 * a * ey + d * y - w[2] * g3y
-        for wm, dx, dy in zip(w[3:], dxs, dys, strict=True):  # grad sigma_ij = 2 (q_i - q_j)
-            outx -= 2.0 * wm * dx
-            outy -= 2.0 * wm * dy
-        return phi, [outx, outy], log_b
+    def _mode(self) -> int:
+        signed = self.params.angle == "signed"
+        return finger_kernel.PLANAR_SIGNED if signed else finger_kernel.PLANAR_ABS
 
     def _angle_factor(
         self, i: int, r: list[float], rho2: float

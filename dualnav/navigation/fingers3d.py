@@ -30,8 +30,9 @@ from collections.abc import Sequence
 
 from numpy.typing import ArrayLike
 
-from dualnav.errors import ConstraintViolation, InvalidParameter
-from dualnav.navigation.fingers import FingerLaw, log_domain_weights
+from dualnav.errors import InvalidParameter
+from dualnav.navigation import finger_kernel
+from dualnav.navigation.fingers import FingerLaw
 from dualnav.navigation.sector import ConeSector, FingerParams
 
 __all__ = ["ConeSector", "FingerNavigation3D"]
@@ -92,47 +93,8 @@ class FingerNavigation3D(FingerLaw):
             coef * (c * pz - s2 * nz),
         )
 
-    def _phi(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
-        x, y, z = r = rows[i]
-        rho2 = x * x + y * y + z * z
-        b1 = self._dmax2[i] - rho2
-        b2 = rho2 - self._dmin2[i]
-        if not (b1 > 0.0 and b2 > 0.0):
-            self._raise_distance(i, r, rho2)
-        theta, b3, g3x, g3y, g3z = self._cone(i, x, y, z, rho2)
-        if not b3 > 0.0:
-            raise ConstraintViolation(self._fnames[i][2], b3, self._angle_detail(i, theta))
-        gx, gy, gz = self._goal[i]
-        ex, ey, ez = x - gx, y - gy, z - gz
-        gamma = ex * ex + ey * ey + ez * ez
-        if self._s2 is None:
-            phi, a, (w1, w2, w3), log_b = log_domain_weights(gamma, (b1, b2, b3), self._k)
-            d, a2 = 2.0 * (w1 - w2), 2.0 * a  # grad b1 = -2 r, grad b2 = +2 r
-            grad = [
-                a2 * ex + d * x - w3 * g3x,
-                a2 * ey + d * y - w3 * g3y,
-                a2 * ez + d * z - w3 * g3z,
-            ]
-            return phi, grad, log_b
-        s2, fs, diffs = self._s2, [b1, b2, b3], []
-        for j, (ox, oy, oz) in enumerate(rows):
-            if j != i:
-                dx, dy, dz = x - ox, y - oy, z - oz
-                b = dx * dx + dy * dy + dz * dz - s2
-                if not b > 0.0:
-                    self._raise_spacing(i, j, b, rows[j])
-                fs.append(b)
-                diffs.append((dx, dy, dz))
-        phi, a, w, log_b = log_domain_weights(gamma, fs, self._k)
-        d, a2 = 2.0 * (w[0] - w[1]), 2.0 * a
-        outx = a2 * ex + d * x - w[2] * g3x
-        outy = a2 * ey + d * y - w[2] * g3y
-        outz = a2 * ez + d * z - w[2] * g3z
-        for wm, (dx, dy, dz) in zip(w[3:], diffs, strict=True):  # grad sigma = 2 (r_i - r_j)
-            outx -= 2.0 * wm * dx
-            outy -= 2.0 * wm * dy
-            outz -= 2.0 * wm * dz
-        return phi, [outx, outy, outz], log_b
+    def _mode(self) -> int:
+        return finger_kernel.CONE
 
     def _angle_factor(
         self, i: int, r: list[float], rho2: float
