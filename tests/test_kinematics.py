@@ -610,6 +610,60 @@ def test_a_callable_replaces_the_sector_functions():
     assert np.allclose(calls[0], position)
 
 
+@pytest.mark.parametrize("case", ROBOT_CASES[:2], ids=CASE_IDS[:2])
+def test_fingertips_of_every_kind_in_one_constraint_are_each_their_own_set(case):
+    # one compiled batch holds planar |theta|, planar signed and 3-D cone rows, with a
+    # custom function between them: each tip's rows are its own set's, in order
+    hands = case.hands
+    tips = [
+        FingertipSector(
+            hands[0].frame, hands[0].tips[0], hands[0].plane_x, hands[0].plane_y, 0.4, **SECTOR
+        ),
+        FingertipCone(hands[0].frame, hands[0].tips[1], np.array([0.3, -0.2, 0.9]), **SECTOR),
+        FingertipSector(
+            hands[1].frame,
+            hands[1].tips[0],
+            hands[1].plane_x,
+            hands[1].plane_y,
+            -0.4,
+            angle_variant="signed",
+            function=lambda p: (
+                np.array([1.0, p @ p, p[0]]),
+                np.array([[0.0, 0.0], 2 * p, [1.0, 0.0]]),
+            ),
+            **SECTOR,
+        ),
+        FingertipSector(
+            hands[1].frame,
+            hands[1].tips[1],
+            hands[1].plane_x,
+            hands[1].plane_y,
+            -0.4,
+            angle_variant="signed",
+            **SECTOR,
+        ),
+    ]
+    limit = FingerConstraint(tips)
+    for q in configurations(case, seed=4, spread=0.5):
+        configuration = Configuration(case.model, q=q)
+        values = limit.compute_margins(configuration).reshape(-1, 3)
+        for tip, row in zip(tips, values, strict=True):
+            if isinstance(tip, FingertipCone):
+                local = fingertip_position(configuration, tip.hand_frame, tip.tip_frame)
+            else:
+                local = finger_plane_position(
+                    configuration, tip.hand_frame, tip.tip_frame, tip.plane_x, tip.plane_y
+                )
+            assert np.allclose(row, tip.evaluate(local)[0], rtol=1e-12, atol=1e-15)
+        check_jacobian(
+            case.model,
+            q,
+            evaluator(case, limit.compute_margins),
+            limit.compute_margin_jacobian(configuration),
+            context="mixed kinds",
+        )
+
+
 def test_barrier_rows_are_normalized_and_equivalent():
     case = ROBOT_CASES[0]
     configuration = Configuration(case.model, q=inline_start(case.model))

@@ -14,7 +14,8 @@ those of :mod:`~dualnav.kinematics.limits.sector_functions`, or any callable
 ``function(p) -> (values (3,), gradients (3, dim p))``, e.g.
 ``lambda p: navigation.constraints(i, p)`` of :mod:`dualnav.navigation.fingers`.
 
-All fingertips are evaluated together: one batched call of the sector functions per kind,
+All fingertips are evaluated together: one compiled call of
+:func:`~dualnav.kinematics.limits.sector_functions.sector_constraints_into` for every kind,
 and the chain rule ``\nabla_p c\;B\,R_H^T\,(J^v_j - J^v_H + [p_j - p_H]_\times J^\omega_H)``
 (``B`` the finger-plane basis) as one batched matrix product over the relative Jacobians of a
 :class:`~dualnav.kinematics.fingertip_states.FingertipSet` (shared with the fingertip tasks
@@ -40,8 +41,11 @@ from dualnav.kinematics.limits.fingertip_sets import (
 )
 from dualnav.kinematics.limits.limit import BarrierLimit
 from dualnav.kinematics.limits.sector_functions import (
-    cone_constraints_squared,
-    planar_sector_constraints,
+    CONE,
+    NO_SET,
+    PLANAR_ABS,
+    PLANAR_SIGNED,
+    sector_constraints_into,
 )
 from dualnav.kinematics.tracking import VersionCache
 
@@ -95,37 +99,29 @@ class FingerConstraint(BarrierLimit):
         self._half = np.array([tip.half_angle for tip in tips])
         self._d_max2, self._half2 = self._d_max**2, self._half**2
         self._signed = np.array([getattr(tip, "angle_variant", "abs") == "signed" for tip in tips])
-        self._groups = []  # (indices, kind, parameters) of the batched kinds
-        for kind, select in (
-            ("abs", lambda t: isinstance(t, FingertipSector) and t.angle_variant == "abs"),
-            ("signed", lambda t: isinstance(t, FingertipSector) and t.angle_variant == "signed"),
-            ("cone", lambda t: isinstance(t, FingertipCone)),
-        ):
-            index = np.array(
-                [i for i, t in enumerate(tips) if t.function is None and select(t)], dtype=int
-            )
-            if index.size:
-                chosen = [tips[i] for i in index]
-                shared = {
-                    key: np.array([getattr(t, key) for t in chosen])
-                    for key in ("half_angle", "d_min", "d_max")
-                }
-                if kind == "cone":  # squared sizes, computed once
-                    shared = {
-                        "direction": np.array([t.direction for t in chosen]),
-                        "half_angle2": shared["half_angle"] ** 2,
-                        "d_min2": shared["d_min"] ** 2,
-                        "d_max2": shared["d_max"] ** 2,
-                    }
-                else:
-                    shared["center"] = np.array([t.center for t in chosen])
-                self._groups.append((index, kind, shared))
-        self._custom = [i for i, t in enumerate(tips) if t.function is not None]
-        self._one_group = (
-            len(self._groups) == 1
-            and not self._custom
-            and np.array_equal(self._groups[0][0], np.arange(len(tips)))
+        # the data of sector_constraints_into, one row per fingertip (custom ones skipped)
+        self._kinds = np.array(
+            [
+                NO_SET
+                if t.function is not None
+                else CONE
+                if isinstance(t, FingertipCone)
+                else PLANAR_SIGNED
+                if t.angle_variant == "signed"
+                else PLANAR_ABS
+                for t in tips
+            ],
+            dtype=np.int64,
         )
+        self._sizes = (
+            np.array([getattr(t, "center", 0.0) for t in tips], dtype=float),
+            self._half,
+            self._half2,
+            self._d_min**2,
+            self._d_max2,
+            np.array([getattr(t, "direction", np.zeros(3)) for t in tips]).reshape(-1, 3),
+        )
+        self._custom = [i for i, t in enumerate(tips) if t.function is not None]
 
     @classmethod
     def from_hands(
@@ -162,41 +158,14 @@ class FingerConstraint(BarrierLimit):
         """
         return self.fingertip_set.positions(configuration).copy()
 
-    def _group_values(
-        self,
-        local: FloatArray,
-        index: NDArray[np.intp],
-        kind: str,
-        shared: dict[str, Any],
-        jacobian: bool,
-    ) -> tuple[FloatArray, FloatArray | None]:
-        """Values ``(k, 3)`` and gradients ``(k, 3, d)`` of one batched kind of fingertip."""
-        if kind == "cone":
-            return cone_constraints_squared(local[index], **shared, gradient=jacobian)
-        return planar_sector_constraints(
-            local[index, :2], **shared, angle_variant=kind, gradient=jacobian
-        )
-
     def _evaluate(
         self, configuration: Configuration, jacobian: bool
     ) -> tuple[FloatArray, FloatArray]:
         count = len(self.fingertips)
         local = self.fingertip_set.positions(configuration)
-        if self._one_group:  # every fingertip of one kind, in order: no scatter into arrays
-            values, gradients = self._group_values(local, *self._groups[0], jacobian)
-            flat = values.reshape(-1)
-            self._values.put(configuration, flat)
-            if gradients is None:
-                return flat, np.zeros((0, configuration.nv))
-            relative = self.fingertip_set.jacobians(configuration)[:, : gradients.shape[-1]]
-            return flat, (gradients @ relative).reshape(3 * count, configuration.nv)
         values = np.empty((count, 3))
-        all_gradients = np.zeros((count, 3, 3)) if jacobian else None  # w.r.t. local position
-        for index, kind, shared in self._groups:
-            value, gradient = self._group_values(local, index, kind, shared, jacobian)
-            if all_gradients is not None and gradient is not None:
-                all_gradients[index, :, : gradient.shape[-1]] = gradient
-            values[index] = value
+        gradients = np.zeros((count, 3, 3))  # w.r.t. the local position (planar: 3rd col 0)
+        sector_constraints_into(local, self._kinds, *self._sizes, jacobian, values, gradients)
         for i in self._custom:
             tip = self.fingertips[i]
             function = tip.function
@@ -209,13 +178,12 @@ class FingerConstraint(BarrierLimit):
                     f"{gradient.shape}: expected (3,) and (3, {tip.dimension})"
                 )
             values[i] = value
-            if all_gradients is not None:
-                all_gradients[i, :, : tip.dimension] = gradient
+            gradients[i, :, : tip.dimension] = gradient
         flat = values.reshape(-1)
         self._values.put(configuration, flat)
-        if all_gradients is None:
+        if not jacobian:
             return flat, np.zeros((0, configuration.nv))
-        chain = all_gradients @ self.fingertip_set.jacobians(configuration)  # (n, 3, nv)
+        chain = gradients @ self.fingertip_set.jacobians(configuration)  # (n, 3, nv)
         return flat, chain.reshape(3 * count, configuration.nv)
 
     def compute_set_margins(self, configuration: Configuration) -> FloatArray:
