@@ -678,6 +678,30 @@ def test_barrier_rows_are_normalized_and_equivalent():
     assert np.all(values > limit.offsets) and np.all(limit.offsets > 0)  # start: inside
 
 
+def test_a_barrier_row_without_gradient_is_vacuous_and_the_others_normalized():
+    from dualnav.kinematics.limits.limit import BarrierLimit
+
+    class Rows(BarrierLimit):
+        name = "rows"
+
+        def compute_margins(self, configuration):
+            return np.array([0.3, -0.2, 0.5])
+
+        def compute_margin_jacobian(self, configuration):
+            return np.array([[3.0, 4.0], [0.0, 0.0], [0.0, 1e-13]])  # 2nd, 3rd: no gradient
+
+        def margin_names(self):
+            return ("a", "b", "c")
+
+    limit = Rows(alpha=0.5)
+    limit.offsets = np.array([0.1, 0.1, 0.1])
+    G, h = limit.compute_qp_inequalities(None, 0.01)
+    assert np.allclose(G, [[-0.6, -0.8], [0.0, 0.0], [0.0, 0.0]])
+    assert np.allclose(h, [0.5 * 0.2 / 0.01 / 5.0, 0.0, 0.5 * 0.4 / 0.01])
+    limit.offsets = 0.05  # one offset for every row
+    assert np.allclose(limit.compute_qp_inequalities(None, 0.01)[1][0], 0.5 * 0.25 / 0.01 / 5)
+
+
 def test_the_safety_offsets_are_the_constraints_a_band_inside_the_set():
     tip = FingertipSector("h", "t", X_AXIS, Y_AXIS, 0.3, **SECTOR)
     offsets = safety_offsets(tip, 0.05)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
@@ -89,7 +90,8 @@ class JointLimits(Limit):
         self.joint_names = tuple(names)
         # lower then upper bounds, computed together
         count = self.idx_q.size
-        self._idx_q2 = np.concatenate([self.idx_q, self.idx_q])
+        self._idx_q2 = np.concatenate([self.idx_q, self.idx_q]).astype(np.int64)
+        self._idx_v2 = np.concatenate([self.idx_v, self.idx_v]).astype(np.int64)
         self._limits = np.concatenate([self.lower, self.upper])
         # the same with 0 for the absent ones, whose +-inf bounds never count as crossed:
         # no inf - inf (NaN) in the check
@@ -114,14 +116,19 @@ class JointLimits(Limit):
         ub = self.velocity_limit.copy()
         if self.idx_q.size == 0:
             return lb, ub
-        q = configuration.q[self._idx_q2]
-        # an absent limit is +-inf: its bound stays +-inf and is never "crossed"
-        bound = (self.position_gain / dt) * (self._limits - q)
-        bound = _tighten(q, bound, dt, self._finite_limits, self._inward, self._vmax2)
-        clamped = np.minimum(np.maximum(bound, -self._vmax2), self._vmax2)
-        count = self.idx_v.size
-        lb[self.idx_v] = clamped[:count]
-        ub[self.idx_v] = clamped[count:]
+        position_bounds(
+            configuration.q,
+            self._idx_q2,
+            self._idx_v2,
+            self._limits,
+            self._finite_limits,
+            self._inward,
+            self._vmax2,
+            self.position_gain / dt,
+            dt,
+            lb,
+            ub,
+        )
         return lb, ub
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:
@@ -134,27 +141,53 @@ class JointLimits(Limit):
         return self._margin_names
 
 
-def _tighten(
+@njit(cache=True)
+def position_bounds(
     q: FloatArray,
-    bound: FloatArray,
-    dt: float,
-    limit: FloatArray,
+    idx_q: NDArray[np.int64],
+    idx_v: NDArray[np.int64],
+    limits: FloatArray,
+    finite_limits: FloatArray,
     inward: FloatArray,
     vmax: FloatArray,
-) -> FloatArray:
-    """Move ``bound`` inward until ``fl(q + fl(bound*dt))`` is on the right side of ``limit``.
+    rate: float,
+    dt: float,
+    lb: FloatArray,
+    ub: FloatArray,
+) -> None:
+    r"""Write the position bounds ``\kappa (q_{lim} - q)/\Delta t``, made exact, into ``lb``/``ub``.
 
-    ``inward`` is ``+1`` for a lower limit (need ``q + bound*dt >= limit``) and ``-1`` for an
-    upper one. Bounds beyond the velocity limit ``vmax`` (the clamp replaces them) are left as
-    they are, and so are infinite ones (``+-inf`` never exceeds ``vmax`` in the inward
-    direction), whose ``limit`` is given as 0.
+    One entry per bound (lower limits with ``inward = +1``, upper ones with ``-1``); a
+    bound is moved inward, by doubling multiples of a unit in the last place, until
+    ``fl(q + fl(bound \Delta t))`` is on the right side of its limit, then clamped to
+    ``[-vmax, vmax]`` and written to ``lb[idx_v]`` (``inward = +1``) or ``ub[idx_v]``.
+    Bounds beyond the velocity limit (the clamp replaces them) are not tightened, nor are
+    infinite ones, whose limit is given as 0 in ``finite_limits``.
+
+    Args:
+        q: the configuration, ``(nq,)``.
+        idx_q: each bound's coordinate in ``q``.
+        idx_v: each bound's coordinate in ``lb`` / ``ub``.
+        limits: each bound's position limit (``+-inf`` when absent).
+        finite_limits: ``limits`` with 0 for the absent ones.
+        inward: ``+1`` for a lower limit, ``-1`` for an upper one.
+        vmax: each bound's velocity limit (``inf`` when absent).
+        rate: ``\kappa / \Delta t`` [1/s].
+        dt: the step [s].
+        lb: output, the lower bounds (the velocity limits where no position bound binds).
+        ub: output, the upper bounds.
     """
-    for attempt in range(60):
-        crossed = ((q + bound * dt - limit) * inward < 0.0) & (bound * inward > -vmax)
-        if not crossed.any():
-            return bound
-        if attempt == 0:
-            bound = bound.copy()
-        step = np.spacing(np.maximum(np.abs(limit[crossed]), np.abs(q[crossed]))) / dt
-        bound[crossed] += inward[crossed] * step * 2.0**attempt
-    return bound
+    for k in range(idx_q.shape[0]):
+        qk, limit, side, v = q[idx_q[k]], finite_limits[k], inward[k], vmax[k]
+        bound = rate * (limits[k] - qk)
+        for attempt in range(60):
+            if not ((qk + bound * dt - limit) * side < 0.0 and bound * side > -v):
+                break
+            base = max(abs(limit), abs(qk))
+            step = (np.nextafter(base, np.inf) - base) / dt  # np.spacing of base >= 0
+            bound += side * step * 2.0**attempt
+        clamped = min(max(bound, -v), v)
+        if side > 0.0:
+            lb[idx_v[k]] = clamped
+        else:
+            ub[idx_v[k]] = clamped

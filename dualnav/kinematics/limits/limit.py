@@ -25,9 +25,11 @@ written as ``0 \le \max(\alpha c/\Delta t, 0)``, which always holds.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
@@ -37,6 +39,40 @@ FloatArray = NDArray[np.float64]
 
 #: Gradient norms below this make a barrier row vacuous (see :class:`BarrierLimit`).
 MIN_GRADIENT_NORM = 1e-12
+
+
+@njit(cache=True)
+def barrier_rows(
+    gradients: FloatArray,
+    values: FloatArray,
+    offsets: FloatArray,
+    rate: float,
+    G: FloatArray,
+    h: FloatArray,
+) -> None:
+    r"""The normalized rows ``-\hat g\,\dot q \le \alpha (c - m)/(\Delta t\,\|g\|)``, in place.
+
+    Args:
+        gradients: ``g = \nabla_q c``, ``(p, nv)``.
+        values: ``c``, ``(p,)``.
+        offsets: ``m``, ``(p,)``, or ``(1,)`` for one offset for every row.
+        rate: ``\alpha / \Delta t`` [1/s].
+        G: output, ``(p, nv)``.
+        h: output, ``(p,)``; a row whose ``\|g\|`` is below :data:`MIN_GRADIENT_NORM`
+            is ``0 \le \max(\alpha (c - m)/\Delta t, 0)``.
+    """
+    p, nv = gradients.shape
+    shared = offsets.shape[0] == 1
+    for k in range(p):
+        total = 0.0
+        for j in range(nv):
+            total += gradients[k, j] * gradients[k, j]
+        norm = math.sqrt(total)
+        bound = rate * (values[k] - (offsets[0] if shared else offsets[k]))
+        scale = 0.0 if norm < MIN_GRADIENT_NORM else 1.0 / norm
+        for j in range(nv):
+            G[k, j] = gradients[k, j] * -scale
+        h[k] = max(bound, 0.0) if norm < MIN_GRADIENT_NORM else bound * scale
 
 
 class Limit(ABC):
@@ -126,12 +162,8 @@ class BarrierLimit(Limit):
         values, gradients = self.compute_margins_and_jacobian(configuration)
         if values.size == 0:
             return None
-        norms = np.sqrt(np.einsum("ij,ij->i", gradients, gradients))
-        vacuous = norms < MIN_GRADIENT_NORM
-        if vacuous.any():
-            scale = np.where(vacuous, 0.0, 1.0 / np.where(vacuous, 1.0, norms))
-            h = (self.alpha / dt) * (values - self.offsets)
-            h = np.where(vacuous, np.maximum(h, 0.0), h * scale)
-            return gradients * -scale[:, None], h
-        scale = 1.0 / norms
-        return gradients * -scale[:, None], ((self.alpha / dt) * (values - self.offsets)) * scale
+        G = np.empty(gradients.shape)
+        h = np.empty(values.shape)
+        offsets = np.asarray(self.offsets, dtype=float).reshape(-1)
+        barrier_rows(gradients, values, offsets, self.alpha / dt, G, h)
+        return G, h
