@@ -13,7 +13,8 @@ assumes. For planar fingers (§B) the state is the pair of finger-plane coordina
 :class:`FingertipSet` evaluates many fingertips at once, each in its own basis ``B`` (rows
 ``f_x, f_y, f_n`` of a finger plane, or the identity for the hand frame): positions
 ``B\,r_H`` and Jacobians ``B\,\dot r_H/\dot q`` as batched array operations over the tracked
-frames of the :class:`~dualnav.kinematics.Configuration`, computed once per update.
+frames of the :class:`~dualnav.kinematics.Configuration`, computed once per update (the
+Jacobians in one compiled loop, :func:`relative_jacobians`).
 """
 
 from __future__ import annotations
@@ -23,11 +24,12 @@ from collections.abc import Sequence
 from typing import ClassVar
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.agent_states import unit_vector
-from dualnav.kinematics.configuration import SKEW_BASIS, Configuration, Frame
+from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tracking import VersionCache
 
 FloatArray = NDArray[np.float64]
@@ -50,6 +52,42 @@ def finger_plane_basis(plane_x: FloatArray, plane_y: FloatArray) -> FloatArray:
     return np.stack([fx, fy, np.cross(fx, fy)])
 
 
+@njit(cache=True)
+def relative_jacobians(
+    joint: FloatArray,
+    positions: FloatArray,
+    to_local: FloatArray,
+    mask: FloatArray,
+    out: FloatArray,
+) -> None:
+    r"""``B R_H^T (J^v_O - [p_j]_\times J^\omega)(S_j - S_H)`` of every fingertip, into ``out``.
+
+    Args:
+        joint: the joint Jacobians ``[J^v_O; J^\omega]`` in the world frame, ``(6, nv)``.
+        positions: the fingertips' world positions ``p_j`` [m], ``(N, 3)``.
+        to_local: ``B R_H^T`` of each fingertip, ``(N, 3, 3)``.
+        mask: ``S_j - S_H``, 1 on the joints between the hand and the fingertip, ``(N, nv)``.
+        out: output, ``(N, 3, nv)``.
+    """
+    n, nv = mask.shape
+    for i in range(n):
+        px, py, pz = positions[i, 0], positions[i, 1], positions[i, 2]
+        a, b = to_local[i, 0], to_local[i, 1]
+        c = to_local[i, 2]
+        for j in range(nv):
+            m = mask[i, j]
+            if m == 0.0:
+                out[i, 0, j] = out[i, 1, j] = out[i, 2, j] = 0.0
+                continue
+            wx, wy, wz = joint[3, j], joint[4, j], joint[5, j]
+            vx = (joint[0, j] - (py * wz - pz * wy)) * m
+            vy = (joint[1, j] - (pz * wx - px * wz)) * m
+            vz = (joint[2, j] - (px * wy - py * wx)) * m
+            out[i, 0, j] = a[0] * vx + a[1] * vy + a[2] * vz
+            out[i, 1, j] = b[0] * vx + b[1] * vy + b[2] * vz
+            out[i, 2, j] = c[0] * vx + c[1] * vy + c[2] * vz
+
+
 class _Binding:
     """Where a fingertip set's frames are in one configuration, and which joints move them."""
 
@@ -63,13 +101,13 @@ class _Binding:
         self.hands = configuration.track_frames(hand_frames)
         self.tips = configuration.track_frames(tip_frames)
         self.distinct_hands, self.hand_of_tip = np.unique(self.hands, return_inverse=True)
-        # S_j - S_H: the joints between each hand and its fingertip, (N, 1, nv)
+        # S_j - S_H: the joints between each hand and its fingertip, (N, nv)
         self.mask = np.array(
             [
                 configuration.support_mask(tip) - configuration.support_mask(hand)
                 for hand, tip in zip(hand_frames, tip_frames, strict=True)
             ]
-        ).reshape(len(tip_frames), 1, configuration.nv)
+        ).reshape(len(tip_frames), configuration.nv)
 
 
 class FingertipSet:
@@ -186,11 +224,8 @@ class FingertipSet:
             _, to_local, _ = self.states(configuration)
             joint = configuration.joint_jacobians()
             positions = configuration.tracked_positions()[binding.tips]
-            # (J^v_O - [p_j]_x J^w)(S_j - S_H): the two skew products as one matrix product
-            shift = (positions @ SKEW_BASIS).reshape(-1, 3) @ joint[3:]
-            in_world = joint[:3] - shift.reshape(-1, 3, joint.shape[1])
-            in_world *= binding.mask
-            jacobian = to_local @ in_world
+            jacobian = np.empty((len(self.tip_frames), 3, joint.shape[1]))
+            relative_jacobians(joint, positions, to_local, binding.mask, jacobian)
             self._jacobians.put(configuration, jacobian)
         return jacobian  # type: ignore[return-value]
 
