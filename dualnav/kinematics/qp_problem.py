@@ -14,7 +14,8 @@ An :class:`IKProblem` is built once for a list of tasks and limits (the controll
 the same objects every tick): consecutive tasks of one kind are grouped (a
 :class:`~dualnav.kinematics.tasks.TaskGroup` evaluates them at once), and the row layout and
 the names of bounds and rows are fixed then; :meth:`IKProblem.assemble` only computes
-values: one concatenation per array, two matrix products for the cost. When a
+values: the cost accumulated group by group in one compiled loop
+(:func:`add_weighted_gram`, over each row's nonzero columns), the rows concatenated. When a
 task or limit returns a different number of rows, the layout is rebuilt and
 :attr:`IKProblem.structure` changes, which tells persistent solvers to set up again.
 """
@@ -26,6 +27,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
@@ -48,6 +50,50 @@ def _consecutive(tasks: tuple[Task, ...]) -> list[tuple[tuple[Any, Task], list[T
         else:
             runs.append(((key, task), [task]))
     return runs
+
+
+@njit(cache=True)
+def add_weighted_gram(
+    A: FloatArray,
+    w: FloatArray,
+    b: FloatArray,
+    P: FloatArray,
+    c: FloatArray,
+    columns: NDArray[np.int64],
+) -> None:
+    r"""``P += A^T W A`` and ``c -= A^T W b`` in place, ``W = diag(w)``, row by row.
+
+    Each row contributes only on its nonzero columns (a fingertip's Jacobian row is
+    nonzero on its finger's joints, a posture row on one joint), so the cost is the sum of
+    the squared row supports, not ``rows * nv^2``. The upper triangle is accumulated and
+    mirrored: ``P`` is exactly symmetric.
+
+    Args:
+        A: the task Jacobian rows, ``(m, nv)``.
+        w: the row weights, ``(m,)``.
+        b: the target rates, ``(m,)``.
+        P: ``(nv, nv)``, updated.
+        c: ``(nv,)``, updated.
+        columns: scratch, ``(nv,)`` integers.
+    """
+    m, n = A.shape
+    for r in range(m):
+        support = 0
+        for j in range(n):
+            if A[r, j] != 0.0:
+                columns[support] = j
+                support += 1
+        weight, target = w[r], b[r]
+        for a in range(support):
+            ja = columns[a]
+            scaled = weight * A[r, ja]
+            c[ja] -= scaled * target
+            for k in range(a, support):
+                jb = columns[k]
+                P[ja, jb] += scaled * A[r, jb]
+    for i in range(n):
+        for j in range(i + 1, n):
+            P[j, i] = P[i, j]
 
 
 class IKProblem:
@@ -86,6 +132,7 @@ class IKProblem:
         self.h = np.zeros(self.G.shape[0])
         self.P = np.zeros((nv, nv))
         self.c = np.zeros(nv)
+        self._columns = np.zeros(nv, dtype=np.int64)  # add_weighted_gram's scratch
         velocity_names = configuration.velocity_names()
         names = [f"velocity bound: {name} lower" for name in velocity_names]
         names += [f"velocity bound: {name} upper" for name in velocity_names]
@@ -120,20 +167,11 @@ class IKProblem:
             or tuple(0 if r is None else r[1].size for r in limit_rows) != self._row_sizes
         ):
             self._layout(configuration, task_rows, limit_rows)
-        if len(task_rows) == 1:
-            A, b = task_rows[0]
-        else:  # one concatenation per array, not a copy per task
-            A = np.concatenate([rows[0] for rows in task_rows] or [np.zeros((0, self.c.size))])
-            b = np.concatenate([rows[1] for rows in task_rows] or [np.zeros(0)])
-        groups = self.groups
-        weights = (
-            groups[0].weights()
-            if len(groups) == 1
-            else np.concatenate([group.weights() for group in groups] or [np.zeros(0)])
-        )
-        weighted = A.T * weights
-        np.add(weighted @ A, self._damping_matrix(configuration.nv, damping), out=self.P)
-        np.negative(weighted @ b, out=self.c)
+        # P = mu I + sum_t J_t^T W_t J_t, c = -sum_t J_t^T W_t v*_t, group by group in place
+        np.copyto(self.P, self._damping_matrix(configuration.nv, damping))
+        self.c.fill(0.0)
+        for group, (jacobian, target) in zip(self.groups, task_rows, strict=True):
+            add_weighted_gram(jacobian, group.weights(), target, self.P, self.c, self._columns)
         blocks = [rows for rows in limit_rows if rows is not None and rows[1].size]
         if len(blocks) == 1:
             self.G, self.h = blocks[0]
