@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import warnings
@@ -16,8 +17,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 from helpers import assert_gradient_matches, central_difference  # noqa: E402
 
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter  # noqa: E402
+from dualnav.navigation import nonholonomic_kernel  # noqa: E402
+from dualnav.navigation.core import navigation_function  # noqa: E402
 from dualnav.navigation.formation import Formation  # noqa: E402
 from dualnav.navigation.nonholonomic import (  # noqa: E402
+    NonholonomicControl,
     NonholonomicNavigation,
     NonholonomicParams,
 )
@@ -228,20 +232,58 @@ def test_gradient_matches_160_digit_reference_where_floats_cannot_difference(k, 
         )
 
 
-def test_control_path_equals_the_core_evaluation():
+def test_compiled_law_equals_the_core_evaluation_on_its_factors():
+    # an independent evaluation: core's §0 formula on the factors and the goal term the
+    # law reports, with the factor gradients written out (§A.4, §A.5)
     rng = np.random.default_rng(3)
     nav = make_nav()
     for _ in range(100):
         for i in (0, 1):
             poses = random_state(rng, nav, i)
-            value, control = nav.evaluate(i, poses), nav.control(i, poses)
-            assert control.phi == pytest.approx(value.phi, rel=1e-13, abs=1e-300)
-            np.testing.assert_allclose(
-                control.gradient,
-                value.gradient,
-                rtol=1e-12,
-                atol=1e-14 * np.max(np.abs(value.gradient)),
+            gamma, grad_gamma = nav.goal_term(i, poses)
+            names, values = zip(*nav.factors(i, poses), strict=True)
+            q, goal = poses[i, :2], nav.goal(i, poses)
+            normal = np.array([math.cos(goal[2]), math.sin(goal[2])])
+            eta = (q - goal[:2]) @ normal
+            gradients = [2.0 * nav.params.h * eta * normal, 2.0 * (q - poses[1 - i, :2])]
+            gradients += [2.0 * (q - o.center) for o in OBSTACLES]
+            reference = navigation_function(
+                gamma, grad_gamma, values, [np.append(g, 0.0) for g in gradients], 80.0, names
             )
+            value, control = nav.evaluate(i, poses), nav.control(i, poses)
+            assert value.phi == control.phi and value.log_b == reference.log_b
+            np.testing.assert_array_equal(value.gradient, control.gradient)
+            assert value.phi == pytest.approx(reference.phi, rel=1e-13, abs=1e-300)
+            np.testing.assert_allclose(
+                value.gradient,
+                reference.gradient,
+                rtol=1e-12,
+                atol=1e-14 * np.max(np.abs(reference.gradient)),
+            )
+
+
+def test_control_is_a_plain_nonholonomic_control():
+    # make_control skips the frozen dataclass's __init__: the same object as the constructor's
+    nav = make_nav()
+    control = nav.control(1, START)
+    assert type(control) is NonholonomicControl
+    fields = [f.name for f in dataclasses.fields(NonholonomicControl)]
+    assert list(vars(control)) == fields
+    rebuilt = NonholonomicControl(*(getattr(control, f) for f in fields))
+    assert control == rebuilt and repr(control) == repr(rebuilt)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        control.u = 0.0
+    assert control.gradient.shape == (3,) and control.gradient.dtype == np.float64
+
+
+def test_log_b_is_summed_exactly_as_math_fsum():
+    rng = np.random.default_rng(11)
+    cases = [[1e-16, 1.0, 1e16], [2.0**53, 1.0, 2.0**-60], [0.1] * 10, [1.5, -1.5], [math.inf, 1.0]]
+    cases += [list(rng.normal(0.0, 1.0, 6) * 10.0 ** rng.integers(-20, 20, 6)) for _ in range(2000)]
+    for values in cases:
+        array = np.array(values)
+        got = nonholonomic_kernel.exact_sum(array, len(values), np.empty(len(values)))
+        assert got == math.fsum(values), values
 
 
 def test_controls_stacks_each_agents_control():

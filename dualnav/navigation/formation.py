@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import InvalidParameter
+from dualnav.navigation import nonholonomic_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -37,8 +38,7 @@ class Formation:
     leader: int
     matrix: FloatArray
     offset: FloatArray
-    _rows: tuple[tuple[float, float, float], ...] = field(init=False, repr=False, compare=False)
-    _b: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    _coefficients: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.leader, bool) or not isinstance(self.leader, (int, np.integer)):
@@ -54,9 +54,10 @@ class Formation:
         object.__setattr__(self, "leader", int(self.leader))
         object.__setattr__(self, "matrix", matrix)
         object.__setattr__(self, "offset", offset)
-        # Python floats for the hot path: math on scalars beats 3x3 numpy products.
-        object.__setattr__(self, "_rows", tuple(tuple(map(float, row)) for row in matrix))
-        object.__setattr__(self, "_b", tuple(map(float, offset)))
+        # M row by row then b, as nonholonomic_kernel.formation_goal reads them
+        coefficients = np.concatenate([matrix.ravel(), offset])
+        coefficients.setflags(write=False)
+        object.__setattr__(self, "_coefficients", coefficients)
 
     def goal(self, leader_pose: ArrayLike) -> FloatArray:
         r"""The follower's goal :math:`p_{df}(p_l)` [m, m, rad], shape ``(3,)`` (§A.3).
@@ -72,13 +73,14 @@ class Formation:
         return np.array(self.goal_tuple(float(pose[0]), float(pose[1]), float(pose[2])))
 
     def goal_tuple(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
-        """:meth:`goal` on scalars, for the control loop; returns ``(x_d, y_d, theta_d)``."""
-        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = self._rows
-        b0, b1, b2 = self._b
-        angle = math.remainder(m20 * x + m21 * y + m22 * theta + b2, 2.0 * math.pi)
-        if angle == -math.pi:
-            angle = math.pi
-        return (m00 * x + m01 * y + m02 * theta + b0, m10 * x + m11 * y + m12 * theta + b1, angle)
+        """:meth:`goal` on scalars; returns ``(x_d, y_d, theta_d)``.
+
+        Computed by :func:`~dualnav.navigation.nonholonomic_kernel.formation_goal`, the map
+        law (7) uses (§A.3).
+        """
+        return nonholonomic_kernel.formation_goal(
+            self._coefficients, 0, float(x), float(y), float(theta)
+        )
 
     @classmethod
     def mirror_y_axis(cls, leader: int) -> Formation:

@@ -19,7 +19,9 @@ Each agent :math:`i` with pose :math:`p_i=[x_i,y_i,\theta_i]` follows (§A.1)
 with :math:`\|p\|_\lambda^2 = x^2+y^2+\lambda\langle\theta\rangle^2`. ``p_di`` is a static goal or,
 for a follower, :math:`p_{df}(p_l)=M p_l+b` (:class:`Formation`). The value and gradient come
 from the log-domain form of §0; law (7) and its singular-point rules are in
-:meth:`NonholonomicNavigation.control`.
+:meth:`NonholonomicNavigation.control`. The arithmetic is compiled in
+:mod:`dualnav.navigation.nonholonomic_kernel`, its only implementation; this module keeps the
+checks, the names and the messages.
 
 Decentralized: agent ``i`` reads its own pose, the other agents' positions, its leader's pose
 (a follower, to form its goal) and its followers' poses (the :math:`K_c` terms).
@@ -30,28 +32,28 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
-from dualnav.navigation.core import NavigationValue, navigation_function
+from dualnav.navigation import nonholonomic_kernel
+from dualnav.navigation.core import NavigationValue
 from dualnav.navigation.formation import Formation, check_formation_chains
-from dualnav.navigation.nonholonomic_params import NonholonomicControl, NonholonomicParams
+from dualnav.navigation.nonholonomic_params import (
+    NonholonomicControl,
+    NonholonomicParams,
+    make_control,
+)
 from dualnav.navigation.obstacles import CircleObstacle
 
 __all__ = ["Formation", "NonholonomicControl", "NonholonomicNavigation", "NonholonomicParams"]
 
 FloatArray = NDArray[np.float64]
-_TWO_PI = 2.0 * math.pi
+_FLOAT = np.dtype(np.float64)
+_empty = np.empty
 # TOML spells λ "lambda", a Python keyword (SCENARIOS.md §1).
 _TOML_KEYS = {"lambda": "lam"}
-
-
-def _wrap(angle: float) -> float:
-    wrapped = math.remainder(angle, _TWO_PI)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 class NonholonomicNavigation:
@@ -91,7 +93,7 @@ class NonholonomicNavigation:
         self._names = _check_names(names, n)
         self._radii = _check_radii(radii, n, self._names)
         self.params = params
-        self._goals: list[tuple[float, float, float] | None] = []
+        goals_checked: list[tuple[float, float, float] | None] = []
         self._formations: list[Formation | None] = list(formations)
         for i, (goal, form) in enumerate(zip(goals, formations, strict=True)):
             who = f"agent '{self._names[i]}'"
@@ -111,7 +113,7 @@ class NonholonomicNavigation:
                     raise InvalidParameter(
                         f"{who}: goal = {g.tolist()}: expected 3 finite numbers [x, y, theta]"
                     )
-                self._goals.append((float(g[0]), float(g[1]), float(g[2])))
+                goals_checked.append((float(g[0]), float(g[1]), float(g[2])))
                 continue
             if not isinstance(form, Formation):
                 raise InvalidParameter(f"{who}: formation = {form!r}: expected a Formation")
@@ -120,42 +122,49 @@ class NonholonomicNavigation:
                     f"{who}: formation leader = {form.leader}: expected the index of another "
                     f"agent (0..{n - 1}, not {i})"
                 )
-            self._goals.append(None)
+            goals_checked.append(None)
         check_formation_chains(self._formations, self._names)
-        # followers[l]: (f, formation, M as rows) for every f following l (§A.3).
-        self._followers: list[list[tuple[int, Formation, list[list[float]]]]] = [
-            [] for _ in range(n)
-        ]
-        for f, form in enumerate(self._formations):
-            if form is not None:
-                self._followers[form.leader].append((f, form, form.matrix.tolist()))
         self._obstacles = tuple(obstacles)
         for o, obs in enumerate(self._obstacles):
             if not isinstance(obs, CircleObstacle):
                 raise InvalidParameter(f"obstacle {o} = {obs!r}: expected a CircleObstacle")
         _warn_small_k(params.k, n, len(self._obstacles))
-        # Per agent: factor names, then (j, (r_i + r_j)^2) and (cx, cy, (r_o + r_i)^2).
+        # Per agent the factor names: the pseudo-obstacle, each other agent, each obstacle.
         self._factor_names: list[list[str]] = []
-        self._pairs: list[list[tuple[int, float]]] = []
-        self._obs: list[list[tuple[float, float, float]]] = []
         for i, name in enumerate(self._names):
-            others = [j for j in range(n) if j != i]
             self._factor_names.append(
                 [f"pseudo-obstacle H of agent '{name}'"]
-                + [f"agent pair '{name}'-'{self._names[j]}'" for j in others]
+                + [f"agent pair '{name}'-'{self._names[j]}'" for j in range(n) if j != i]
                 + [
                     f"obstacle {o} (center ({obs.center[0]:g}, {obs.center[1]:g}), radius "
                     f"{obs.radius:g}) for agent '{name}'"
                     for o, obs in enumerate(self._obstacles)
                 ]
             )
-            self._pairs.append([(j, (self._radii[i] + self._radii[j]) ** 2) for j in others])
-            self._obs.append(
-                [
-                    (float(obs.center[0]), float(obs.center[1]), (obs.radius + self._radii[i]) ** 2)
-                    for obs in self._obstacles
-                ]
-            )
+        self._shape = (n, 3)
+        self.kernel_args = self._kernel_args(goals_checked)
+
+    def _kernel_args(self, goals: list[tuple[float, float, float] | None]) -> FloatArray:
+        """The law's data for :mod:`~dualnav.navigation.nonholonomic_kernel` (its layout).
+
+        Args:
+            goals: per agent its checked static goal, or None for a follower.
+        """
+        p, radii = self.params, self._radii
+        scalars = (p.k, p.h, p.lam, p.Ku, p.Komega, p.Kz, p.Kc, p.eps_nh, float(p.diff_c_through_q))
+        forms = self._formations
+        return nonholonomic_kernel.law_data(
+            scalars,
+            goals,
+            [-1 if form is None else form.leader for form in forms],
+            [
+                None if form is None else [*form.matrix.ravel().tolist(), *form.offset.tolist()]
+                for form in forms
+            ],
+            [[(r_i + r_j) ** 2 for r_j in radii] for r_i in radii],
+            [(float(obs.center[0]), float(obs.center[1])) for obs in self._obstacles],
+            [[(obs.radius + r_i) ** 2 for obs in self._obstacles] for r_i in radii],
+        )
 
     @property
     def n_agents(self) -> int:
@@ -167,7 +176,7 @@ class NonholonomicNavigation:
         """Agent names, in index order."""
         return self._names
 
-    # -- public evaluation -------------------------------------------------------------------
+    # -- public evaluation (the arithmetic is nonholonomic_kernel's) ---------------------------
 
     def goal(self, i: int, poses: ArrayLike) -> FloatArray:
         r"""Goal :math:`p_{di}` [m, m, rad] of agent ``i``: static, or :math:`M p_l + b` (§A.3).
@@ -179,8 +188,12 @@ class NonholonomicNavigation:
         Returns:
             :math:`[x_d, y_d, \theta_d]`, shape ``(3,)``.
         """
-        i, table = self._index(i), self._table(poses)
-        return np.array(self._goal_of(i, table))
+        i, array = self._index(i), self._poses(poses)
+        out = np.empty(3)
+        bad = nonholonomic_kernel.goal(i, array, self.kernel_args, out)
+        if bad >= 0:
+            self._raise(nonholonomic_kernel.POSE, bad, -1, 0.0, array)
+        return out
 
     def goal_term(self, i: int, poses: ArrayLike) -> tuple[float, FloatArray]:
         r""":math:`\gamma_i` and its gradient wrt :math:`(x_i,y_i,\theta_i)`, shape ``(3,)`` (§A.3).
@@ -189,35 +202,44 @@ class NonholonomicNavigation:
         :math:`p_{df}(p_l)`, :math:`2K_cM_f^T\Lambda\langle p_{df}-p_f\rangle`; otherwise
         :math:`c_{lf}=p_l-p_{df}` is frozen, :math:`2K_c\Lambda\langle p_{df}-p_f\rangle` (§A.3).
         """
-        i, table = self._index(i), self._table(poses)
-        gamma, dx, dy, dth = self._goal_parts(i, table)[:4]
-        return gamma, np.array([dx, dy, dth])
+        i, array = self._index(i), self._poses(poses)
+        grad = np.empty(3)
+        status, agent, gamma = nonholonomic_kernel.goal_term(i, array, self.kernel_args, grad)
+        if status != nonholonomic_kernel.OK:
+            self._raise(status, agent, -1, gamma, array)
+        return gamma, grad
 
     def factors(self, i: int, poses: ArrayLike) -> list[tuple[str, float]]:
         r"""The named factors of :math:`B=H_{nh,i}G_i` (§A.4, §A.5); never raises on a value <= 0.
 
         Order: the pseudo-obstacle, each other agent (index order), each obstacle.
         """
-        i, table = self._index(i), self._table(poses)
-        values = self._factor_parts(i, table, self._goal_of(i, table), check=False)[0]
-        return list(zip(self._factor_names[i], values, strict=True))
+        i, array = self._index(i), self._poses(poses)
+        names = self._factor_names[i]
+        values = np.empty(len(names))
+        bad = nonholonomic_kernel.factors(i, array, self.kernel_args, values)
+        if bad >= 0:
+            self._raise(nonholonomic_kernel.POSE, bad, -1, 0.0, array)
+        return list(zip(names, values.tolist(), strict=True))
 
     def evaluate(self, i: int, poses: ArrayLike) -> NavigationValue:
         r""":math:`\phi_i` and its gradient wrt :math:`(x_i,y_i,\theta_i)`, via §0 (§A.6).
 
         The θ component comes from :math:`\gamma_i` only; :math:`H` and :math:`G` do not depend on
         :math:`\theta_i` (a moving goal depends on the leader, not on the agent's own state).
+        The same numbers as :meth:`control`'s ``phi`` and ``gradient``.
 
         Raises:
             ConstraintViolation: a factor is <= 0 (names the agent pair or obstacle).
         """
-        i, table = self._index(i), self._table(poses)
-        gamma, dx, dy, dth, goal = self._goal_parts(i, table)
-        values, gxs, gys, _ = self._factor_parts(i, table, goal, check=True)
-        grads = [np.array([gx, gy, 0.0]) for gx, gy in zip(gxs, gys, strict=True)]
-        return navigation_function(
-            gamma, np.array([dx, dy, dth]), values, grads, self.params.k, self._factor_names[i]
+        i, array = self._index(i), self._poses(poses)
+        grad = np.empty(3)
+        status, agent, factor, value, phi, log_b = nonholonomic_kernel.evaluate(
+            i, array, self.kernel_args, grad
         )
+        if status != nonholonomic_kernel.OK:
+            self._raise(status, agent, factor, value, array)
+        return NavigationValue(phi, grad, log_b)
 
     def control(self, i: int, poses: ArrayLike) -> NonholonomicControl:
         r"""Law (7) for agent ``i`` (EQUATIONS.md §A.7, singular points §A.8).
@@ -238,144 +260,30 @@ class NonholonomicNavigation:
         Raises:
             ConstraintViolation: a factor is <= 0 (collision).
         """
-        i, table = self._index(i), self._table(poses)
-        u, omega, phi, gx, gy, gth, s_val, delta, theta_nh, branch = self._law(i, table)
-        return NonholonomicControl(
-            u, omega, phi, np.array([gx, gy, gth]), s_val, delta, theta_nh, branch
+        i, array = self._index(i), self._poses(poses)
+        grad = _empty(3)
+        status, agent, factor, value, u, omega, phi, s_val, delta, theta_nh, track = (
+            nonholonomic_kernel.control(i, array, self.kernel_args, grad)
         )
+        if status != nonholonomic_kernel.OK:
+            self._raise(status, agent, factor, value, array)
+        branch = "track" if track else "descend"
+        return make_control(u, omega, phi, grad, s_val, delta, theta_nh, branch)
 
     def controls(self, poses: ArrayLike) -> FloatArray:
         """Law (7) for every agent: rows ``[u_i [m/s], omega_i [rad/s]]``, shape ``(N, 2)``."""
-        table = self._table(poses)
-        return np.array([self._law(i, table)[:2] for i in range(len(self._names))])
+        array = self._poses(poses)
+        out = np.empty((len(self._names), 2))
+        status, agent, factor, value = nonholonomic_kernel.controls(array, self.kernel_args, out)
+        if status != nonholonomic_kernel.OK:
+            self._raise(status, agent, factor, value, array)
+        return out
 
-    # -- scalar kernels (math on Python floats: this runs at 1 kHz and in long simulations) --
-
-    def _law(self, i: int, table: list[list[float]]) -> tuple[Any, ...]:
-        p = self.params
-        phi, gx, gy, gth, ex, ey, eta = self._kernel(i, table)
-        theta = table[i][2]
-        s_val = gx * math.cos(theta) + gy * math.sin(theta)
-        z_val = p.Ku * (gx * gx + gy * gy) + p.Kz * (ex * ex + ey * ey)
-        u = -z_val if s_val >= 0.0 else z_val
-        if gx == 0.0 and gy == 0.0:
-            theta_nh = theta  # §A.8: undefined, keep the heading
-        else:
-            sign = 1.0 if eta >= 0.0 else -1.0
-            theta_nh = math.atan2(sign * gy, sign * gx)
-        err = _wrap(theta_nh - theta)
-        delta = p.Komega * gth * err - abs(s_val) * z_val
-        if delta < 0.0:
-            return u, p.Komega * err, phi, gx, gy, gth, s_val, delta, theta_nh, "track"
-        return u, -p.Komega * gth, phi, gx, gy, gth, s_val, delta, theta_nh, "descend"
-
-    def _kernel(self, i: int, table: list[list[float]]) -> tuple[float, ...]:
-        """§0 on scalars: ``(phi, phi_x, phi_y, phi_theta, x - x_d, y - y_d, eta)``."""
-        k = self.params.k
-        gamma, dgx, dgy, dgth, goal = self._goal_parts(i, table)
-        logs, gxs, gys, eta = self._factor_parts(i, table, goal, check=True, logs=True)
-        ex, ey = table[i][0] - goal[0], table[i][1] - goal[1]
-        log_b = math.fsum(logs)
-        if gamma <= 0.0:  # at the goal: phi = 0, grad = B^(-1/k) grad gamma (§0)
-            scale = math.exp(-log_b / k)
-            return 0.0, scale * dgx, scale * dgy, scale * dgth, ex, ey, eta
-        a = k * math.log(gamma)
-        big_l = max(a, log_b) + math.log1p(math.exp(-abs(a - log_b)))
-        c = math.exp(-big_l / k)
-        one_minus_w = math.exp(log_b - big_l)
-        sx = sy = 0.0
-        for log_bm, gbx, gby in zip(logs, gxs, gys, strict=True):
-            weight = math.exp(log_b - log_bm - big_l)
-            sx += weight * gbx
-            sy += weight * gby
-        t = gamma / k
-        # phi = gamma c loses |ln gamma| ulps and can exceed 1 by 1e-14 where gamma^k >> B; there
-        # phi = exp((a - L)/k) = (1 + B/gamma^k)^(-1/k) is accurate and <= 1 by construction.
-        phi = math.exp((a - big_l) / k) if a >= log_b else gamma * c
-        return (
-            phi,
-            c * (one_minus_w * dgx - t * sx),
-            c * (one_minus_w * dgy - t * sy),
-            c * one_minus_w * dgth,
-            ex,
-            ey,
-            eta,
-        )
-
-    def _goal_of(self, i: int, table: list[list[float]]) -> tuple[float, float, float]:
-        form = self._formations[i]
-        if form is None:
-            return self._goals[i]  # type: ignore[return-value]
-        return form.goal_tuple(*table[form.leader])
-
-    def _goal_parts(self, i: int, table: list[list[float]]) -> tuple[Any, ...]:
-        r""":math:`\gamma_i`, its gradient (3 floats) and the goal (§A.3)."""
-        p = self.params
-        lam, kc = p.lam, p.Kc
-        x, y, theta = table[i]
-        goal = self._goal_of(i, table)
-        ex, ey, eth = x - goal[0], y - goal[1], _wrap(theta - goal[2])
-        gamma = ex * ex + ey * ey + lam * eth * eth
-        dx, dy, dth = 2.0 * ex, 2.0 * ey, 2.0 * lam * eth
-        for f, form, m in self._followers[i]:
-            xf, yf, thf = table[f]
-            xd, yd, thd = form.goal_tuple(x, y, theta)
-            ax, ay, ath = xd - xf, yd - yf, _wrap(thd - thf)
-            gamma += kc * (ax * ax + ay * ay + lam * ath * ath)
-            lx, ly, lth = 2.0 * kc * ax, 2.0 * kc * ay, 2.0 * kc * lam * ath
-            if p.diff_c_through_q:  # 2 Kc M^T Lambda <p_df(p_l) - p_f>
-                dx += m[0][0] * lx + m[1][0] * ly + m[2][0] * lth
-                dy += m[0][1] * lx + m[1][1] * ly + m[2][1] * lth
-                dth += m[0][2] * lx + m[1][2] * ly + m[2][2] * lth
-            else:  # c_lf = p_l - p_df frozen: d/dp_l ||p_l - p_f - c_lf||^2 = 2 Kc Lambda <...>
-                dx, dy, dth = dx + lx, dy + ly, dth + lth
-        if not math.isfinite(gamma):
-            raise InvalidParameter(
-                f"agent '{self._names[i]}': goal term gamma = {gamma!r} at pose {table[i]} "
-                "overflowed: expected a pose at a finite, representable distance from its goal"
-            )
-        return gamma, dx, dy, dth, goal
-
-    def _factor_parts(
-        self,
-        i: int,
-        table: list[list[float]],
-        goal: tuple[float, float, float],
-        check: bool,
-        logs: bool = False,
-    ) -> tuple[list[float], list[float], list[float], float]:
-        r"""Factors (or their logs) and gradients :math:`\nabla_{q_i}b_m` (§A.4, §A.5), and η."""
-        p = self.params
-        x, y = table[i][0], table[i][1]
-        cd, sd = math.cos(goal[2]), math.sin(goal[2])
-        eta = (x - goal[0]) * cd + (y - goal[1]) * sd
-        values = [p.eps_nh + p.h * eta * eta]
-        gxs, gys = [2.0 * p.h * eta * cd], [2.0 * p.h * eta * sd]
-        for j, rr in self._pairs[i]:
-            dx, dy = x - table[j][0], y - table[j][1]
-            values.append(dx * dx + dy * dy - rr)
-            gxs.append(2.0 * dx)
-            gys.append(2.0 * dy)
-        for cx, cy, rr in self._obs[i]:
-            dx, dy = x - cx, y - cy
-            values.append(dx * dx + dy * dy - rr)
-            gxs.append(2.0 * dx)
-            gys.append(2.0 * dy)
-        if check or logs:
-            for m, b in enumerate(values):
-                if not b > 0.0:
-                    raise ConstraintViolation(
-                        self._factor_names[i][m],
-                        b,
-                        f"agent '{self._names[i]}' at ({x:.9g}, {y:.9g})",
-                    )
-                if logs:
-                    values[m] = math.log(b)
-        return values, gxs, gys, eta
-
-    # -- input checks ------------------------------------------------------------------------
+    # -- input checks and the kernels' errors ---------------------------------------------------
 
     def _index(self, i: int) -> int:
+        if type(i) is int and 0 <= i < self._shape[0]:
+            return i  # the common case, checked first
         if (
             isinstance(i, bool)
             or not isinstance(i, (int, np.integer))
@@ -386,20 +294,48 @@ class NonholonomicNavigation:
             )
         return int(i)
 
-    def _table(self, poses: ArrayLike) -> list[list[float]]:
-        array = np.asarray(poses, dtype=float)
-        n = len(self._names)
-        if array.shape != (n, 3):
+    def _poses(self, poses: ArrayLike) -> FloatArray:
+        """``poses`` as a float array of shape ``(N, 3)`` (the kernels check finiteness)."""
+        if type(poses) is np.ndarray and poses.dtype == _FLOAT:
+            array = poses
+        else:
+            array = np.asarray(poses, dtype=float)
+        if array.shape != self._shape:
             raise InvalidParameter(
-                f"poses have shape {array.shape}: expected ({n}, 3) rows [x, y, theta]"
+                f"poses have shape {array.shape}: expected ({len(self._names)}, 3) rows "
+                "[x, y, theta]"
             )
-        table = array.tolist()
-        for row, name in zip(table, self._names, strict=True):
-            if not (math.isfinite(row[0]) and math.isfinite(row[1]) and math.isfinite(row[2])):
-                raise InvalidParameter(
-                    f"pose of agent '{name}' = {row}: expected 3 finite numbers [x, y, theta]"
-                )
-        return table
+        return array
+
+    def _raise(self, status: int, agent: int, factor: int, value: float, poses: FloatArray) -> None:
+        r"""Raise what a :mod:`~dualnav.navigation.nonholonomic_kernel` function reported.
+
+        Args:
+            status: its status (``POSE``, ``GOAL`` or ``FACTOR``).
+            agent: the agent concerned.
+            factor: for ``FACTOR``, the factor's index in the agent's factor names.
+            value: :math:`\gamma_i` for ``GOAL``, the factor's value for ``FACTOR``.
+            poses: the poses it was given, shape ``(N, 3)``.
+
+        Raises:
+            InvalidParameter: a pose is not finite, or :math:`\gamma_i` overflowed.
+            ConstraintViolation: a factor is <= 0, named, with its value.
+        """
+        name, row = self._names[agent], poses[agent].tolist()
+        if status == nonholonomic_kernel.POSE:
+            raise InvalidParameter(
+                f"pose of agent '{name}' = {row}: expected 3 finite numbers [x, y, theta]"
+            )
+        if status == nonholonomic_kernel.GOAL:
+            raise InvalidParameter(
+                f"agent '{name}': goal term gamma = {value!r} at pose {row} "
+                "overflowed: expected a pose at a finite, representable distance from its goal"
+            )
+        raise ConstraintViolation(
+            self._factor_names[agent][factor],
+            value,
+            f"agent '{name}' at ({row[0]:.9g}, {row[1]:.9g})",
+        )
 
 
 def _warn_small_k(k: float, agents: int, obstacles: int) -> None:

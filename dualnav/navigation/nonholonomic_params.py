@@ -110,3 +110,52 @@ class NonholonomicControl:
     Delta: float
     theta_nh: float
     branch: str
+
+
+_new_object = object.__new__
+_set_attribute = object.__setattr__
+
+
+def make_control(
+    u: float,
+    omega: float,
+    phi: float,
+    gradient: FloatArray,
+    s_val: float,
+    delta: float,
+    theta_nh: float,
+    branch: str,
+) -> NonholonomicControl:
+    r"""``NonholonomicControl(u, omega, phi, gradient, s_val, delta, theta_nh, branch)``, faster.
+
+    A frozen dataclass's ``__init__`` sets its 8 fields one ``object.__setattr__`` at a time,
+    about a third of a call of law (7) (:meth:`NonholonomicNavigation.control`); this sets the
+    instance's ``__dict__`` at once. The result is the same object (class, fields, ``==``,
+    ``repr``, frozen); a test compares the two, and this must follow the fields above.
+
+    Args:
+        u: :math:`u_i` [m/s].
+        omega: :math:`\omega_i` [rad/s].
+        phi: :math:`\phi_i`.
+        gradient: :math:`\nabla\phi_i`, shape ``(3,)``.
+        s_val: :math:`S_i`.
+        delta: :math:`\Delta_i`.
+        theta_nh: :math:`\theta_{nh,i}` [rad].
+        branch: ``"track"`` or ``"descend"``.
+    """
+    control = _new_object(NonholonomicControl)
+    _set_attribute(
+        control,
+        "__dict__",
+        {
+            "u": u,
+            "omega": omega,
+            "phi": phi,
+            "gradient": gradient,
+            "S": s_val,
+            "Delta": delta,
+            "theta_nh": theta_nh,
+            "branch": branch,
+        },
+    )
+    return control
