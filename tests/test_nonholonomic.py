@@ -17,7 +17,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 from helpers import assert_gradient_matches, central_difference  # noqa: E402
 
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter  # noqa: E402
-from dualnav.navigation import nonholonomic_kernel  # noqa: E402
 from dualnav.navigation.core import navigation_function  # noqa: E402
 from dualnav.navigation.formation import Formation  # noqa: E402
 from dualnav.navigation.nonholonomic import (  # noqa: E402
@@ -274,16 +273,6 @@ def test_control_is_a_plain_nonholonomic_control():
     with pytest.raises(dataclasses.FrozenInstanceError):
         control.u = 0.0
     assert control.gradient.shape == (3,) and control.gradient.dtype == np.float64
-
-
-def test_log_b_is_summed_exactly_as_math_fsum():
-    rng = np.random.default_rng(11)
-    cases = [[1e-16, 1.0, 1e16], [2.0**53, 1.0, 2.0**-60], [0.1] * 10, [1.5, -1.5], [math.inf, 1.0]]
-    cases += [list(rng.normal(0.0, 1.0, 6) * 10.0 ** rng.integers(-20, 20, 6)) for _ in range(2000)]
-    for values in cases:
-        array = np.array(values)
-        got = nonholonomic_kernel.exact_sum(array, len(values), np.empty(len(values)))
-        assert got == math.fsum(values), values
 
 
 def test_controls_stacks_each_agents_control():

@@ -12,9 +12,8 @@ A violated factor is not raised here (the compiled code has no message to build)
 functions return a status, the factor's value and, for a spacing factor, the other finger,
 and the law's Python side raises the :class:`~dualnav.errors.ConstraintViolation`.
 
-The log-domain form of §0 is :func:`log_domain_weights`; :math:`\ln B` is summed with
-Neumaier's compensation (``math.fsum`` is not available compiled; the two agree to an ulp
-on these few terms).
+The log-domain form of §0 is :func:`log_domain_weights`; :math:`\ln B` is summed as
+``math.fsum`` sums it (:func:`~dualnav.navigation.kernel_math.exact_sum`).
 """
 
 from __future__ import annotations
@@ -23,6 +22,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from dualnav.navigation.kernel_math import exact_sum, wrap_angle
 
 __all__ = [
     "ANGLE",
@@ -34,7 +35,6 @@ __all__ = [
     "SPACING",
     "finger_phi",
     "log_domain_weights",
-    "wrap_angle",
 ]
 
 #: Angle factor of the allowed set: planar |theta| (eq. 10), planar signed, 3-D cone (§D.4).
@@ -44,22 +44,6 @@ PLANAR_ABS, PLANAR_SIGNED, CONE = 0, 1, 2
 OK, DISTANCE, ANGLE, SPACING = 0, 1, 2, 3
 
 _PI = math.pi
-_TWO_PI = 2.0 * math.pi
-
-
-@njit(cache=True)
-def wrap_angle(angle: float) -> float:
-    r"""``angle`` wrapped to :math:`(-\pi, \pi]` [rad]: ``math.remainder`` by :math:`2\pi`.
-
-    ``fmod`` is exact, and so is the one correction by :math:`2\pi` (Sterbenz), so the
-    result is the IEEE remainder of :func:`dualnav.navigation.core.wrap_angle` bit for bit.
-    """
-    r = np.fmod(angle, _TWO_PI)
-    if r > _PI:
-        r -= _TWO_PI
-    elif r < -_PI:
-        r += _TWO_PI
-    return _PI if r == -_PI else r
 
 
 @njit(cache=True)
@@ -80,18 +64,9 @@ def log_domain_weights(
     Returns:
         ``(phi, a, ln B)``.
     """
-    log_b = 0.0
-    compensation = 0.0
     for idx in range(m):
-        value = math.log(factors[idx])
-        w[idx] = value  # the logs, overwritten by the weights below
-        total = log_b + value
-        if abs(log_b) >= abs(value):
-            compensation += (log_b - total) + value
-        else:
-            compensation += (value - total) + log_b
-        log_b = total
-    log_b += compensation
+        w[idx] = math.log(factors[idx])  # the logs, overwritten by the weights below
+    log_b = exact_sum(w, m, np.empty(m))
     if goal_term <= 0.0:
         # B^(-1/k) multiplies grad N = 0 here; capped so that a vanishing B cannot overflow.
         for idx in range(m):

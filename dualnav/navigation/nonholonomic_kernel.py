@@ -11,8 +11,9 @@ log-domain formula (§A.6) and law (7) with its singular-point rules (§A.7, §A
 A violated factor, a non-finite pose or an overflowed :math:`\gamma_i` is not raised here
 (the compiled code has no message to build): the functions return a status (``POSE``,
 ``GOAL``, ``FACTOR``), the agent, the factor's index and the offending value, and the law's
-Python side raises. :math:`\ln B` is summed by :func:`exact_sum`, CPython's ``math.fsum``
-algorithm (``math.fsum`` is not available compiled), so it is correctly rounded as before.
+Python side raises. :math:`\ln B` is summed by
+:func:`~dualnav.navigation.kernel_math.exact_sum` (``math.fsum``'s algorithm, which numba
+lacks), so it is correctly rounded as before.
 
 The law's data is one flat float array (:func:`law_data`; one array argument keeps the
 call from Python cheap): a header (``N``, the number of obstacles, then ``k``, ``h``,
@@ -30,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from dualnav.navigation.finger_kernel import wrap_angle
+from dualnav.navigation.kernel_math import exact_sum, wrap_angle
 
 __all__ = [
     "FACTOR",
@@ -40,7 +41,6 @@ __all__ = [
     "control",
     "controls",
     "evaluate",
-    "exact_sum",
     "factors",
     "formation_goal",
     "goal",
@@ -249,75 +249,6 @@ def _factor_parts(
         work[1, slot], work[2, slot] = 2.0 * dx, 2.0 * dy
         slot += 1
     return eta
-
-
-@njit(cache=True)
-def exact_sum(values: np.ndarray, m: int, partials: np.ndarray) -> float:
-    """``math.fsum(values[:m])``: CPython's algorithm, correctly rounded, the same bits.
-
-    Shewchuk's exact partial sums, then their sum from the top with CPython's half-even
-    correction across partials. An infinite term gives that infinity (NaN for ``inf`` and
-    ``-inf``, or a NaN term); CPython's ``OverflowError`` for a finite intermediate
-    overflow is NaN here (unreachable for the logs of this module: they are below 746 in
-    magnitude).
-
-    Args:
-        values: the terms (at least ``m``).
-        m: how many of them to sum.
-        partials: scratch space of ``m`` floats.
-    """
-    count = 0
-    special = 0.0
-    inf_sum = 0.0
-    for idx in range(m):
-        x = values[idx]
-        x_save = x
-        kept = 0
-        for j in range(count):
-            y = partials[j]
-            if abs(x) < abs(y):
-                x, y = y, x
-            hi = x + y
-            lo = y - (hi - x)
-            if lo != 0.0:
-                partials[kept] = lo
-                kept += 1
-            x = hi
-        count = kept
-        if x != 0.0:
-            if not math.isfinite(x):
-                if math.isfinite(x_save):
-                    return math.nan  # CPython: "intermediate overflow in fsum"
-                if math.isinf(x_save):
-                    inf_sum += x_save
-                special += x_save
-                count = 0
-            else:
-                partials[count] = x
-                count += 1
-    if special != 0.0:
-        return math.nan if math.isnan(inf_sum) else special
-    hi = 0.0
-    if count > 0:
-        count -= 1
-        hi = partials[count]
-        lo = 0.0
-        while count > 0:
-            x = hi
-            count -= 1
-            y = partials[count]
-            hi = x + y
-            lo = y - (hi - x)
-            if lo != 0.0:
-                break
-        if count > 0 and (
-            (lo < 0.0 and partials[count - 1] < 0.0) or (lo > 0.0 and partials[count - 1] > 0.0)
-        ):
-            y = lo * 2.0
-            x = hi + y
-            if y == x - hi:
-                hi = x
-    return hi
 
 
 @njit(cache=True)
