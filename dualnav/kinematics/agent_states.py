@@ -22,10 +22,10 @@ The fingertip states are in :mod:`dualnav.kinematics.fingertip_states`.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
@@ -116,56 +116,108 @@ def plane_axes(plane: Plane) -> PlaneAxes:
     return PlaneAxes(origin, ex, ey, cross(ex, ey))
 
 
-def _matvec(matrix: list[list[float]], vector: Sequence[float]) -> list[float]:
-    """``matrix @ vector`` on Python floats (3-vectors: far cheaper than numpy's)."""
-    v0, v1, v2 = vector
-    return [row[0] * v0 + row[1] * v1 + row[2] * v2 for row in matrix]
+@njit(cache=True)
+def _hand_state_into(
+    position: FloatArray,
+    rotation: FloatArray,
+    heading_axis: FloatArray,
+    ex: FloatArray,
+    ey: FloatArray,
+    origin: FloatArray,
+    state: FloatArray,
+    rows: FloatArray,
+) -> float:
+    """Write ``[x, y, theta]`` and ``M`` ``(3, 6)``; return the projected axis' squared norm.
+
+    Nothing is written when that norm is below ``MIN_HEADING_PROJECTION**2``.
+    """
+    a = np.empty(3)
+    for k in range(3):
+        a[k] = rotation[k, 0] * heading_axis[0] + rotation[k, 1] * heading_axis[1]
+        a[k] += rotation[k, 2] * heading_axis[2]
+    ax = a[0] * ex[0] + a[1] * ex[1] + a[2] * ex[2]
+    ay = a[0] * ey[0] + a[1] * ey[1] + a[2] * ey[2]
+    norm2 = ax * ax + ay * ay
+    if norm2 < MIN_HEADING_PROJECTION * MIN_HEADING_PROJECTION:
+        return norm2
+    ox, oy, oz = position[0] - origin[0], position[1] - origin[1], position[2] - origin[2]
+    state[0] = ox * ex[0] + oy * ex[1] + oz * ex[2]
+    state[1] = ox * ey[0] + oy * ey[1] + oz * ey[2]
+    state[2] = math.atan2(ay, ax)
+    r0 = (ax * ey[0] - ay * ex[0]) / norm2
+    r1 = (ax * ey[1] - ay * ex[1]) / norm2
+    r2 = (ax * ey[2] - ay * ex[2]) / norm2
+    rows[:] = 0.0
+    for k in range(3):
+        rows[0, k] = ex[k]
+        rows[1, k] = ey[k]
+    rows[2, 3] = a[1] * r2 - a[2] * r1  # a x r
+    rows[2, 4] = a[2] * r0 - a[0] * r2
+    rows[2, 5] = a[0] * r1 - a[1] * r0
+    return norm2
 
 
-def _dot(a: Sequence[float], b: Sequence[float]) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross(a: Sequence[float], b: Sequence[float]) -> list[float]:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _hand(configuration: Configuration, hand_frame: Frame) -> tuple[list[float], list[list[float]]]:
-    """Position and rotation of a hand as Python floats."""
-    return configuration.frame_floats(hand_frame)
+@njit(cache=True)
+def _out_of_plane_into(
+    position: FloatArray,
+    rotation: FloatArray,
+    reference: FloatArray,
+    ex: FloatArray,
+    ey: FloatArray,
+    ez: FloatArray,
+    origin: FloatArray,
+    state: FloatArray,
+    rows: FloatArray,
+) -> None:
+    """Write ``[z, tau_x, tau_y]`` and ``M`` ``(3, 6)`` (see :func:`out_of_plane_rows`)."""
+    c = np.empty(3)
+    for k in range(3):
+        c[k] = rotation[k, 0] * reference[0] + rotation[k, 1] * reference[1]
+        c[k] += rotation[k, 2] * reference[2]
+    tx = ez[1] * c[2] - ez[2] * c[1]  # tilt = e_z x c
+    ty = ez[2] * c[0] - ez[0] * c[2]
+    tz = ez[0] * c[1] - ez[1] * c[0]
+    ox, oy, oz = position[0] - origin[0], position[1] - origin[1], position[2] - origin[2]
+    state[0] = ox * ez[0] + oy * ez[1] + oz * ez[2]
+    state[1] = tx * ex[0] + ty * ex[1] + tz * ex[2]
+    state[2] = tx * ey[0] + ty * ey[1] + tz * ey[2]
+    rows[:] = 0.0
+    for k in range(3):
+        rows[0, k] = ez[k]
+    rows[1, 3] = ey[1] * c[2] - ey[2] * c[1]  # e_y x c
+    rows[1, 4] = ey[2] * c[0] - ey[0] * c[2]
+    rows[1, 5] = ey[0] * c[1] - ey[1] * c[0]
+    rows[2, 3] = c[1] * ex[2] - c[2] * ex[1]  # c x e_x
+    rows[2, 4] = c[2] * ex[0] - c[0] * ex[2]
+    rows[2, 5] = c[0] * ex[1] - c[1] * ex[0]
 
 
 def hand_state_rows(
     configuration: Configuration, hand_frame: Frame, heading_axis: FloatArray, axes: PlaneAxes
-) -> tuple[FloatArray, list[list[float]]]:
+) -> tuple[FloatArray, FloatArray]:
     r"""``[x, y, \theta]`` and the map ``M`` ``(3, 6)`` of its rate from the hand's twist.
 
     The Jacobian is ``M [J^v_H; J^\omega_H]``. The shared implementation of
     :func:`hand_state` and :func:`hand_state_jacobian` for a unit ``heading_axis`` and a
-    validated plane (callers validate them once), on Python floats (3-vectors cost less
-    that way than as arrays). The rate row of ``\theta`` is ``(a\times r)^T J^\omega_H``
-    with ``r`` the fraction of :func:`hand_state_jacobian` (``r^T [a]_\times^T = (a\times
-    r)^T``).
+    validated plane (callers validate them once), compiled. The rate row of ``\theta`` is
+    ``(a\times r)^T J^\omega_H`` with ``r`` the fraction of :func:`hand_state_jacobian`
+    (``r^T [a]_\times^T = (a\times r)^T``).
 
     Raises:
         InvalidParameter: the projected heading axis vanishes (``theta`` undefined).
     """
-    position, rotation = _hand(configuration, hand_frame)
-    ex, ey, origin = axes.x.tolist(), axes.y.tolist(), axes.origin.tolist()
-    axis_world = _matvec(rotation, heading_axis.tolist())
-    ax, ay = _dot(axis_world, ex), _dot(axis_world, ey)
-    norm2 = ax * ax + ay * ay
+    position, rotation = configuration.frame_views(hand_frame)
+    state, rows = np.empty(3), np.empty((3, 6))
+    norm2 = _hand_state_into(
+        position, rotation, heading_axis, axes.x, axes.y, axes.origin, state, rows
+    )
     if norm2 < MIN_HEADING_PROJECTION**2:
         raise InvalidParameter(
             f"heading axis of {hand_frame!r} is normal to the work plane (its projection has "
             f"norm {math.sqrt(norm2):.3g} < {MIN_HEADING_PROJECTION:g}): theta is undefined; "
             "choose another heading axis or work plane"
         )
-    offset = [p - o for p, o in zip(position, origin, strict=True)]
-    state = np.array([_dot(offset, ex), _dot(offset, ey), math.atan2(ay, ax)])
-    r = [(ax * y - ay * x) / norm2 for x, y in zip(ex, ey, strict=True)]
-    zero = [0.0, 0.0, 0.0]
-    return state, [ex + zero, ey + zero, zero + _cross(axis_world, r)]
+    return state, rows
 
 
 def hand_state(
@@ -197,7 +249,7 @@ def hand_state_jacobian(
     """
     axis = unit_vector(heading_axis, "heading_axis")
     rows = hand_state_rows(configuration, hand_frame, axis, plane_axes(plane))[1]
-    return np.array(rows) @ configuration.frame_jacobian(hand_frame)
+    return rows @ configuration.frame_jacobian(hand_frame)
 
 
 def plane_normal_in_hand(
@@ -213,22 +265,21 @@ def plane_normal_in_hand(
 
 def out_of_plane_rows(
     configuration: Configuration, hand_frame: Frame, axes: PlaneAxes, reference: FloatArray
-) -> tuple[FloatArray, list[list[float]]]:
+) -> tuple[FloatArray, FloatArray]:
     r"""``[z, \tau_x, \tau_y]`` and the map ``M`` ``(3, 6)`` of its rate from the hand's twist.
 
     The shared implementation of :func:`out_of_plane_state` and :func:`out_of_plane_jacobian`
-    for a validated plane and a unit ``reference``. With ``c = R_H b_{ref}``, the tilt rows
-    ``e_x^T M``, ``e_y^T M`` of ``M = -[e_z]_\times[c]_\times`` are ``(e_y\times c)^T`` and
-    ``(c\times e_x)^T`` (``e_z\times e_x = e_y``, ``w^T[c]_\times = (w\times c)^T``).
+    for a validated plane and a unit ``reference``, compiled. With ``c = R_H b_{ref}``, the
+    tilt rows ``e_x^T M``, ``e_y^T M`` of ``M = -[e_z]_\times[c]_\times`` are
+    ``(e_y\times c)^T`` and ``(c\times e_x)^T`` (``e_z\times e_x = e_y``,
+    ``w^T[c]_\times = (w\times c)^T``).
     """
-    position, rotation = _hand(configuration, hand_frame)
-    ex, ey, ez, origin = axes.x.tolist(), axes.y.tolist(), axes.z.tolist(), axes.origin.tolist()
-    c = _matvec(rotation, reference.tolist())
-    tilt = _cross(ez, c)
-    offset = [p - o for p, o in zip(position, origin, strict=True)]
-    state = np.array([_dot(offset, ez), _dot(tilt, ex), _dot(tilt, ey)])
-    zero = [0.0, 0.0, 0.0]
-    return state, [ez + zero, zero + _cross(ey, c), zero + _cross(c, ex)]
+    position, rotation = configuration.frame_views(hand_frame)
+    state, rows = np.empty(3), np.empty((3, 6))
+    _out_of_plane_into(
+        position, rotation, reference, axes.x, axes.y, axes.z, axes.origin, state, rows
+    )
+    return state, rows
 
 
 def out_of_plane_state(
@@ -264,4 +315,4 @@ def out_of_plane_jacobian(
     """
     reference = unit_vector(normal_in_hand_reference, "normal_in_hand_reference")
     rows = out_of_plane_rows(configuration, hand_frame, plane_axes(plane), reference)[1]
-    return np.array(rows) @ configuration.frame_jacobian(hand_frame)
+    return rows @ configuration.frame_jacobian(hand_frame)

@@ -214,6 +214,16 @@ class Configuration:
         self.tracked_positions()  # brings the placements up to date
         return self._translation_views[row].tolist(), self._rotation_views[row].tolist()
 
+    def frame_views(self, frame: Frame) -> tuple[FloatArray, FloatArray]:
+        """Position ``(3,)`` and rotation ``(3, 3)`` of ``frame``: views of Pinocchio's data.
+
+        Up to date, valid until the next update; for compiled per-frame arithmetic. Do not
+        write to them.
+        """
+        row = self.track_frame(frame)
+        self.tracked_positions()  # brings the placements up to date
+        return self._translation_views[row], self._rotation_views[row]
+
     def tracked_rotations(self, rows: Sequence[int] | IndexArray) -> FloatArray:
         """Rotations to the world frame of the tracked frames in ``rows``, ``(k, 3, 3)``.
 

@@ -26,15 +26,13 @@ class HandFrameTask(Task):
     hand_frame: Frame
 
     @abstractmethod
-    def compute_frame_rows(
-        self, configuration: Configuration
-    ) -> tuple[list[list[float]], FloatArray]:
+    def compute_frame_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """The map ``M`` ``(k, 6)`` of the frame's twist and the target ``(k,)``."""
 
     def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """``M [J^v; J^w]`` and the target, from one measurement of the frame."""
         rows, target = self.compute_frame_rows(configuration)
-        return np.array(rows) @ configuration.frame_jacobian(self.hand_frame), target
+        return rows @ configuration.frame_jacobian(self.hand_frame), target
 
     def compute_jacobian(self, configuration: Configuration) -> FloatArray:
         """``M [J^v; J^w]``, shape ``(k, nv)``."""

@@ -52,7 +52,7 @@ class PlanarTwistTask(HandFrameTask):
         self._command: tuple[float, float] | None = (0.0, 0.0)
         # the last measurement, keyed by the configuration's version: the controller reads
         # the hand state and the QP its rows from one evaluation per tick
-        self._measured: tuple[int, FloatArray, list[list[float]]] = (-1, np.zeros(3), [])
+        self._measured: tuple[int, FloatArray, FloatArray] = (-1, np.zeros(3), np.zeros((3, 6)))
 
     def set_unicycle_command(self, u: float, omega: float) -> None:
         r"""Set the command: speed ``u`` [m/s] along the heading, turn rate ``\omega`` [rad/s]."""
@@ -73,7 +73,7 @@ class PlanarTwistTask(HandFrameTask):
         r"""The measured state ``[x, y, \theta]`` whose rate the rows are, shape ``(3,)``."""
         return self._measure(configuration)[0].copy()
 
-    def _measure(self, configuration: Configuration) -> tuple[FloatArray, list[list[float]]]:
+    def _measure(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """``hand_state_rows`` at this configuration state, evaluated once per state."""
         version, state, rows = self._measured
         if version != configuration.version:
@@ -87,9 +87,7 @@ class PlanarTwistTask(HandFrameTask):
         r"""``[u\cos\theta, u\sin\theta, \omega]`` at the measured ``\theta``."""
         return self.compute_frame_rows(configuration)[1]
 
-    def compute_frame_rows(
-        self, configuration: Configuration
-    ) -> tuple[list[list[float]], FloatArray]:
+    def compute_frame_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """The twist map of :func:`~dualnav.kinematics.hand_state_jacobian` and the target."""
         state, rows = self._measure(configuration)
         if self._command is None:

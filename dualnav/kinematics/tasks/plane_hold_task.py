@@ -77,9 +77,7 @@ class PlaneHoldTask(HandFrameTask):
         value[0] -= self.height
         return value
 
-    def compute_frame_rows(
-        self, configuration: Configuration
-    ) -> tuple[list[list[float]], FloatArray]:
+    def compute_frame_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         r"""The map of :func:`~dualnav.kinematics.out_of_plane_jacobian`; ``v^{ff} - K e``."""
         value, rows = out_of_plane_rows(
             configuration, self.hand_frame, self.plane, self.normal_in_hand
