@@ -53,6 +53,50 @@ def finger_plane_basis(plane_x: FloatArray, plane_y: FloatArray) -> FloatArray:
 
 
 @njit(cache=True)
+def relative_states(
+    positions: FloatArray,
+    rotations: FloatArray,
+    tips: NDArray[np.int64],
+    hands: NDArray[np.int64],
+    hand_of_tip: NDArray[np.int64],
+    bases: FloatArray,
+    local: FloatArray,
+    to_local: FloatArray,
+    offsets: FloatArray,
+) -> None:
+    r"""``B R_H^T (p_j - p_H)``, ``B R_H^T`` and ``p_j - p_H`` of every fingertip, in place.
+
+    Args:
+        positions: the tracked frames' world positions [m], ``(T, 3)``.
+        rotations: the distinct hands' rotations to the world, ``(H, 3, 3)``.
+        tips: each fingertip's row in ``positions``, ``(N,)``.
+        hands: each fingertip's hand's row in ``positions``, ``(N,)``.
+        hand_of_tip: each fingertip's hand in ``rotations``, ``(N,)``.
+        bases: each fingertip's basis ``B``, ``(N, 3, 3)``.
+        local: output, ``(N, 3)`` [m].
+        to_local: output, ``(N, 3, 3)``.
+        offsets: output, ``(N, 3)`` [m], in the world frame.
+    """
+    for i in range(tips.shape[0]):
+        rotation = rotations[hand_of_tip[i]]
+        for c in range(3):
+            offsets[i, c] = positions[tips[i], c] - positions[hands[i], c]
+        for r in range(3):
+            for c in range(3):  # (B R^T)[r, c] = sum_k B[r, k] R[c, k]
+                to_local[i, r, c] = (
+                    bases[i, r, 0] * rotation[c, 0]
+                    + bases[i, r, 1] * rotation[c, 1]
+                    + bases[i, r, 2] * rotation[c, 2]
+                )
+        for r in range(3):
+            local[i, r] = (
+                to_local[i, r, 0] * offsets[i, 0]
+                + to_local[i, r, 1] * offsets[i, 1]
+                + to_local[i, r, 2] * offsets[i, 2]
+            )
+
+
+@njit(cache=True)
 def relative_jacobians(
     joint: FloatArray,
     positions: FloatArray,
@@ -165,8 +209,8 @@ class FingertipSet:
             raise InvalidParameter(
                 f"fingertip bases have shape {self.bases.shape}: expected ({count}, 3, 3)"
             )
+        self.bases = np.ascontiguousarray(self.bases, dtype=float)
         self._bindings: dict[int, _Binding] = {}
-        self._identity = bool(np.all(self.bases == np.eye(3)))
         self._states = VersionCache()
         self._jacobians = VersionCache()
 
@@ -193,15 +237,17 @@ class FingertipSet:
         state = self._states.get(configuration)
         if state is None:
             binding = self._bind(configuration)
-            positions = configuration.tracked_positions()
-            offsets = positions[binding.tips] - positions[binding.hands]
-            # each distinct hand's rotation once, then one row per fingertip
-            rotations = configuration.tracked_rotations(binding.distinct_hands)
-            to_local = rotations[binding.hand_of_tip].transpose(0, 2, 1)
-            if not self._identity:
-                to_local = self.bases @ to_local
-            local = np.matmul(to_local, offsets[:, :, None])[:, :, 0]
-            state = (local, to_local, offsets)
+            count = len(self.tip_frames)
+            state = (np.empty((count, 3)), np.empty((count, 3, 3)), np.empty((count, 3)))
+            relative_states(
+                configuration.tracked_positions(),
+                configuration.tracked_rotations(binding.distinct_hands),  # each hand once
+                binding.tips,
+                binding.hands,
+                binding.hand_of_tip,
+                self.bases,
+                *state,
+            )
             self._states.put(configuration, state)
         return state  # type: ignore[return-value]
 

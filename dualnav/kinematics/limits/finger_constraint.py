@@ -25,10 +25,12 @@ so the safety step's check at the current configuration costs nothing.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
@@ -51,6 +53,46 @@ from dualnav.kinematics.tracking import VersionCache
 
 FloatArray = NDArray[np.float64]
 CONSTRAINT_LABELS = ("d_max", "d_min", "angle")
+
+
+@njit(cache=True)
+def set_margins(
+    values: FloatArray,
+    kinds: NDArray[np.int64],
+    d_min: FloatArray,
+    d_max: FloatArray,
+    d_max2: FloatArray,
+    half: FloatArray,
+    half2: FloatArray,
+    out: FloatArray,
+) -> None:
+    r"""Each fingertip's distances to its set's bounds from its constraint values, into ``out``.
+
+    Args:
+        values: ``c_1, c_2, c_3`` of every fingertip, ``(3 N,)``.
+        kinds: the kinds of :func:`~dualnav.kinematics.limits.sector_functions.
+            sector_constraints_into` (``NO_SET``: a custom function, margins ``NaN``).
+        d_min: ``(N,)`` [m].
+        d_max: ``(N,)`` [m].
+        d_max2: ``d_{\max}^2``, ``(N,)``.
+        half: ``d_\theta``, ``(N,)`` [rad].
+        half2: ``d_\theta^2``, ``(N,)``.
+        out: output ``(N, 3)``: ``d_{\max} - \rho``, ``\rho - d_{\min}`` [m] and
+            ``d_\theta - |\theta|`` (``d_\theta - \theta`` signed) [rad].
+    """
+    for i in range(kinds.shape[0]):
+        if kinds[i] == NO_SET:
+            out[i, 0] = out[i, 1] = out[i, 2] = math.nan
+            continue
+        rho2 = d_max2[i] - values[3 * i]
+        rho = math.sqrt(rho2 if not rho2 < 0.0 else 0.0)  # NaN stays NaN
+        out[i, 0] = d_max[i] - rho
+        out[i, 1] = rho - d_min[i]
+        if kinds[i] == PLANAR_SIGNED:
+            out[i, 2] = values[3 * i + 2]
+        else:
+            theta2 = half2[i] - values[3 * i + 2]
+            out[i, 2] = half[i] - math.sqrt(theta2 if not theta2 < 0.0 else 0.0)
 
 
 class FingerConstraint(BarrierLimit):
@@ -98,7 +140,6 @@ class FingerConstraint(BarrierLimit):
         self._d_min = np.array([tip.d_min for tip in tips])
         self._half = np.array([tip.half_angle for tip in tips])
         self._d_max2, self._half2 = self._d_max**2, self._half**2
-        self._signed = np.array([getattr(tip, "angle_variant", "abs") == "signed" for tip in tips])
         # the data of sector_constraints_into, one row per fingertip (custom ones skipped)
         self._kinds = np.array(
             [
@@ -194,21 +235,20 @@ class FingerConstraint(BarrierLimit):
         function.
 
         Read back from the constraint values (``\rho^2 = d_{\max}^2 - c_1``,
-        ``\theta^2 = d_\theta^2 - c_3``), so after the tick's QP this costs a few array
-        operations for all fingertips.
+        ``\theta^2 = d_\theta^2 - c_3``, :func:`set_margins`), so after the tick's QP this
+        costs one compiled loop over the fingertips.
         """
-        values = self.compute_margins(configuration).reshape(-1, 3)
-        rho = np.sqrt(np.maximum(self._d_max2 - values[:, 0], 0.0))
-        angle = np.where(
-            self._signed,
-            values[:, 2],
-            self._half - np.sqrt(np.maximum(self._half2 - values[:, 2], 0.0)),
+        margins = np.empty((len(self.fingertips), 3))
+        set_margins(
+            self.compute_margins(configuration),
+            self._kinds,
+            self._d_min,
+            self._d_max,
+            self._d_max2,
+            self._half,
+            self._half2,
+            margins,
         )
-        margins = np.empty((rho.size, 3))
-        np.subtract(self._d_max, rho, out=margins[:, 0])
-        np.subtract(rho, self._d_min, out=margins[:, 1])
-        margins[:, 2] = angle
-        margins[self._custom] = np.nan
         return margins
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:
