@@ -45,3 +45,114 @@ def test_the_uncompiled_path_gives_the_compiled_numbers(robot: str, planar: str)
     assert compiled["jit"] and not plain["jit"]
     for key in ("q", "velocity", "states"):
         assert np.allclose(compiled[key], plain[key], rtol=1e-12, atol=1e-12), key
+
+
+# The compiled loops index without bounds checks: every public entry refuses wrong shapes
+# first (a custom task or limit of the wrong shape corrupted memory before these checks).
+def _sample_configuration():
+    import pinocchio as pin
+
+    from dualnav.kinematics import Configuration
+
+    model = pin.buildSampleModelManipulator()
+    return Configuration(model, q=pin.neutral(model))
+
+
+def test_a_custom_barrier_limit_of_the_wrong_shape_is_refused_by_name():
+    from dualnav.errors import InvalidParameter
+    from dualnav.kinematics.limits.limit import BarrierLimit
+
+    class Rows(BarrierLimit):
+        name = "mine"
+
+        def __init__(self, gradients, offsets=0.0):
+            super().__init__()
+            self.gradients, self.offsets = gradients, offsets
+
+        def compute_margins(self, configuration):
+            return np.ones(3)
+
+        def compute_margin_jacobian(self, configuration):
+            return self.gradients
+
+        def margin_names(self):
+            return ("a", "b", "c")
+
+    for gradients, offsets in (
+        (np.ones((4, 5)), 0.0),
+        (np.ones(5), 0.0),
+        (np.ones((3, 5)), [1, 2]),
+    ):
+        with pytest.raises(InvalidParameter, match="limit 'mine': margins of shape"):
+            Rows(gradients, offsets).compute_qp_inequalities(None, 0.01)
+    G, h = Rows(np.ones((3, 5)), np.zeros(3)).compute_qp_inequalities(None, 0.01)
+    assert G.shape == (3, 5) and np.allclose(h, 0.5 * 1.0 / 0.01 / np.sqrt(5.0))
+
+
+def test_a_custom_task_of_the_wrong_shape_is_refused_by_name_and_a_nan_target_is_not_lost():
+    from dualnav.errors import InvalidParameter
+    from dualnav.kinematics import IKProblem, Task
+
+    class Mine(Task):
+        def __init__(self, columns, target):
+            super().__init__(3, 1.0)
+            self.columns, self.target = columns, target
+
+        def compute_error(self, configuration):
+            return np.zeros(3)
+
+        def compute_jacobian(self, configuration):
+            jacobian = np.zeros((3, configuration.nv + self.columns))
+            jacobian[0, 0] = 1.0
+            return jacobian
+
+        def compute_target_velocity(self, configuration):
+            return self.target
+
+    configuration = _sample_configuration()
+    for columns, target in ((2, np.zeros(3)), (-1, np.zeros(3)), (0, np.zeros(4))):
+        with pytest.raises(InvalidParameter, match="task Mine: Jacobian of shape"):
+            IKProblem([Mine(columns, target)], []).assemble(configuration, 0.01, 1e-6)
+    problem = IKProblem([Mine(0, np.array([0.0, np.nan, 0.0]))], [])  # on an all-zero row
+    problem.assemble(configuration, 0.01, 1e-6)
+    assert np.isnan(problem.c).all()  # as A^T W b gives it: the solve then fails, reported
+
+
+def test_the_finger_law_without_the_array_checks_still_checks_index_and_shape():
+    from dualnav.errors import InvalidParameter
+    from dualnav.navigation import ConeSector, FingerNavigation3D, FingerParams
+
+    cone = ConeSector(np.array([1.0, 0.0, 0.0]), 0.5, 0.01, 0.1)
+    law = FingerNavigation3D(FingerParams(), [cone], [[0.05, 0.0, 0.0]])
+    rows = [[0.05, 0.01, 0.0]]
+    assert law.phi_and_gradient(0, rows)[0] == law.evaluate(0, rows).phi
+    with pytest.raises(InvalidParameter, match="finger index"):
+        law.phi_and_gradient(10**7, np.array(rows))
+    with pytest.raises(InvalidParameter, match=r"positions have shape \(1, 2\)"):
+        law.phi_and_gradient(0, [[0.05, 0.01]])
+
+
+def test_an_overflowing_law_7_is_an_error_naming_the_agent_not_nan():
+    from dualnav.errors import DualnavWarning, InvalidParameter
+    from dualnav.navigation import NonholonomicNavigation, NonholonomicParams
+
+    poses = [[0.0, 0.0, 0.0], [5.0, 5.0, 0.0], [1e-150, 0.0, 0.0]]  # agent 0 at its goal
+    with pytest.warns(DualnavWarning, match="k = 1.5"):  # k < 2 and agents 1e-150 m apart:
+        nav = NonholonomicNavigation(  # B^(-1/k) is beyond float range
+            NonholonomicParams(k=1.5, eps_nh=1e-300, h=1e-300), poses, [None, None, None]
+        )
+    for call in (nav.control, nav.evaluate):
+        with pytest.raises(InvalidParameter, match="agent 'agent 0': law \\(7\\)"):
+            call(0, poses)
+    with pytest.raises(InvalidParameter, match="overflows"):
+        nav.controls(poses)
+
+
+def test_a_formation_goal_of_a_non_finite_pose_is_refused():
+    from dualnav.errors import InvalidParameter
+    from dualnav.navigation import Formation
+
+    formation = Formation.mirror_y_axis(0)
+    assert np.isfinite(formation.goal([0.1, 0.2, 0.3])).all()
+    with pytest.raises(InvalidParameter, match="expected 3 finite numbers"):
+        formation.goal([np.inf, 0.0, 0.0])

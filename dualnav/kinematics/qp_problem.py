@@ -23,6 +23,7 @@ task or limit returns a different number of rows, the layout is rebuilt and
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -84,6 +85,10 @@ def add_weighted_gram(
                 columns[support] = j
                 support += 1
         weight, target = w[r], b[r]
+        if not math.isfinite(weight * target):  # as A^T W b would: the whole c is NaN
+            for j in range(n):
+                c[j] = math.nan
+            continue
         for a in range(support):
             ja = columns[a]
             scaled = weight * A[r, ja]
@@ -160,8 +165,12 @@ class IKProblem:
             raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
         if not (np.isfinite(damping) and damping >= 0.0):
             raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
-        task_rows = [group.compute_rows(configuration) for group in self.groups]
+        task_rows = [
+            tuple(np.asarray(part, dtype=float) for part in group.compute_rows(configuration))
+            for group in self.groups
+        ]
         limit_rows = [limit.compute_qp_inequalities(configuration, dt) for limit in self.limits]
+        self._check_shapes(configuration.nv, task_rows, limit_rows)
         if (
             tuple(jacobian.shape[0] for jacobian, _ in task_rows) != self._task_sizes
             or tuple(0 if r is None else r[1].size for r in limit_rows) != self._row_sizes
@@ -179,6 +188,31 @@ class IKProblem:
             self.G = np.concatenate([rows[0] for rows in blocks])
             self.h = np.concatenate([rows[1] for rows in blocks])
         self.lb, self.ub = self._bounds(configuration, dt)
+
+    def _check_shapes(self, nv: int, task_rows: list, limit_rows: list) -> None:
+        """Refuse rows of the wrong shape, naming the task or limit.
+
+        The cost's compiled loop indexes without bounds checks.
+        """
+        for group, (jacobian, target) in zip(self.groups, task_rows, strict=True):
+            weights = np.asarray(group.weights())
+            rows = jacobian.shape[0] if jacobian.ndim == 2 else -1
+            if (
+                jacobian.ndim != 2
+                or jacobian.shape[1] != nv
+                or target.shape != (rows,)
+                or weights.shape != (rows,)
+            ):
+                kinds = ", ".join(type(task).__name__ for task in group.tasks)
+                raise InvalidParameter(
+                    f"task {kinds}: Jacobian of shape {jacobian.shape}, target {target.shape} "
+                    f"and weights {weights.shape}: expected (k, {nv}), (k,) and (k,)"
+                )
+        for limit, rows in zip(self.limits, limit_rows, strict=True):
+            if rows is not None and (rows[0].ndim != 2 or rows[0].shape[1] != nv):
+                raise InvalidParameter(
+                    f"limit {limit.name!r}: rows of shape {rows[0].shape}: expected (m, {nv})"
+                )
 
     def _damping_matrix(self, nv: int, damping: float) -> FloatArray:
         if self._damping[0] != damping or self._damping[1].shape != (nv, nv):

@@ -62,8 +62,9 @@ def _norm2(r: list[float]) -> float:
 class FingerLaw:
     """What the planar and the 3-D finger laws share: checks, law (12), QP rows (§B, §D.3).
 
-    A subclass sets ``_dim``, ``_phi`` (the hot path, unrolled per dimension) and the angle
-    factor of its allowed set.
+    A subclass sets ``_dim``, ``_mode`` (the kind of angle factor the compiled law of
+    :mod:`~dualnav.navigation.finger_kernel` evaluates) and the Python side of its angle
+    factor (``_angle_factor``, margins and messages).
 
     Attributes:
         params: the law's parameters.
@@ -281,14 +282,20 @@ class FingerLaw:
         phi, grad, log_b = self._phi(self._index(i), self._rows(positions))
         return NavigationValue(phi, np.array(grad), log_b)
 
-    def phi_and_gradient(self, i: int, rows: list[list[float]]) -> tuple[float, list[float], float]:
-        r"""``(phi_i, grad phi_i, ln B_i)`` on Python floats: :meth:`evaluate` without checks.
+    def phi_and_gradient(self, i: int, rows: Any) -> tuple[float, list[float], float]:
+        r"""``(phi_i, grad phi_i, ln B_i)`` on Python floats: :meth:`evaluate` without the array.
 
-        For a caller evaluating every finger of a hand each tick (the robot controller):
-        ``rows`` is ``positions.tolist()`` of the ``(n, d)`` positions, converted once for
-        all fingers; ``i`` must be a valid index. Raises as :meth:`evaluate`.
+        ``rows`` are the ``(n, d)`` positions (a list of rows or an array); the index and
+        the shape are checked (the law is compiled and indexes without bounds checks).
+        Raises as :meth:`evaluate`.
         """
-        return self._phi(i, rows)
+        positions = np.asarray(rows, dtype=float)
+        if positions.shape != (self.n_fingers, self._dim):
+            raise InvalidParameter(
+                f"positions have shape {positions.shape}: expected ({self.n_fingers}, "
+                f"{self._dim}) fingertip positions relative to the hand [m]"
+            )
+        return self._phi(self._index(i), positions)
 
     def control(self, i: int, positions: ArrayLike) -> FloatArray:
         r"""Law (12): :math:`u_{i0} = -K\,\nabla_{q_{i0}}\phi_i` [m/s], shape ``(d,)``."""

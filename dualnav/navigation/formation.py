@@ -70,7 +70,17 @@ class Formation:
             raise InvalidParameter(
                 f"leader pose has shape {pose.shape}: expected (3,) = [x, y, theta]"
             )
-        return np.array(self.goal_tuple(float(pose[0]), float(pose[1]), float(pose[2])))
+        if not np.isfinite(pose).all():
+            raise InvalidParameter(
+                f"leader pose = {pose.tolist()}: expected 3 finite numbers [x, y, theta]"
+            )
+        goal = np.array(self.goal_tuple(float(pose[0]), float(pose[1]), float(pose[2])))
+        if not np.isfinite(goal).all():
+            raise InvalidParameter(
+                f"the formation's goal for leader pose {pose.tolist()} is {goal.tolist()}: "
+                "M p + b overflowed; expected a pose and a map of representable size"
+            )
+        return goal
 
     def goal_tuple(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
         """:meth:`goal` on scalars; returns ``(x_d, y_d, theta_d)``.

@@ -239,6 +239,8 @@ class NonholonomicNavigation:
         )
         if status != nonholonomic_kernel.OK:
             self._raise(status, agent, factor, value, array)
+        if not (math.isfinite(grad[0]) and math.isfinite(grad[1]) and math.isfinite(grad[2])):
+            self._raise_overflow(i, array, f"grad phi = {grad.tolist()}")
         return NavigationValue(phi, grad, log_b)
 
     def control(self, i: int, poses: ArrayLike) -> NonholonomicControl:
@@ -267,6 +269,8 @@ class NonholonomicNavigation:
         )
         if status != nonholonomic_kernel.OK:
             self._raise(status, agent, factor, value, array)
+        if not (math.isfinite(u) and math.isfinite(omega)):
+            self._raise_overflow(i, array, f"u = {u}, omega = {omega}")
         branch = "track" if track else "descend"
         return make_control(u, omega, phi, grad, s_val, delta, theta_nh, branch)
 
@@ -277,6 +281,9 @@ class NonholonomicNavigation:
         status, agent, factor, value = nonholonomic_kernel.controls(array, self.kernel_args, out)
         if status != nonholonomic_kernel.OK:
             self._raise(status, agent, factor, value, array)
+        if not np.isfinite(out).all():
+            bad = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+            self._raise_overflow(bad, array, f"u = {out[bad, 0]}, omega = {out[bad, 1]}")
         return out
 
     # -- input checks and the kernels' errors ---------------------------------------------------
@@ -306,6 +313,15 @@ class NonholonomicNavigation:
                 "[x, y, theta]"
             )
         return array
+
+    def _raise_overflow(self, i: int, poses: FloatArray, outputs: str) -> None:
+        """Raise for a law (7) whose output is not finite (B^(-1/k) beyond float range)."""
+        raise InvalidParameter(
+            f"agent '{self._names[i]}': law (7) at pose {poses[i].tolist()} gives {outputs}: "
+            f"its obstacle function B is so small that B^(-1/k) (k = "
+            f"{self.params.k}) overflows; expected factors that are not vanishingly small "
+            "(or a larger k)"
+        )
 
     def _raise(self, status: int, agent: int, factor: int, value: float, poses: FloatArray) -> None:
         r"""Raise what a :mod:`~dualnav.navigation.nonholonomic_kernel` function reported.

@@ -160,10 +160,23 @@ class BarrierLimit(Limit):
         ``g = \nabla_q c``; shapes ``(p, nv)`` and ``(p,)``.
         """
         values, gradients = self.compute_margins_and_jacobian(configuration)
+        values = np.asarray(values, dtype=float)
+        gradients = np.asarray(gradients, dtype=float)
         if values.size == 0:
             return None
+        offsets = np.asarray(self.offsets, dtype=float).reshape(-1)
+        if (
+            values.ndim != 1
+            or gradients.ndim != 2
+            or gradients.shape[0] != values.size
+            or offsets.size not in (1, values.size)
+        ):  # the compiled loop below indexes without bounds checks
+            raise InvalidParameter(
+                f"limit {self.name!r}: margins of shape {values.shape}, gradients "
+                f"{gradients.shape} and offsets {offsets.shape}: expected (p,), (p, nv) and "
+                "() or (p,)"
+            )
         G = np.empty(gradients.shape)
         h = np.empty(values.shape)
-        offsets = np.asarray(self.offsets, dtype=float).reshape(-1)
         barrier_rows(gradients, values, offsets, self.alpha / dt, G, h)
         return G, h
