@@ -37,7 +37,8 @@ def _run(code: str, disable: bool) -> dict:
 
 
 @pytest.mark.parametrize(
-    ("robot", "planar"), [("grasp", "s0-fingers-angle"), ("alex-enclose", "s0-fig1")]
+    ("robot", "planar"),
+    [("grasp", "s0-fingers-angle"), ("alex-enclose", "s0-fig1"), ("dynamic-hands", "s1-cross")],
 )
 def test_the_uncompiled_path_gives_the_compiled_numbers(robot: str, planar: str) -> None:
     code = RUN.format(robot=robot, planar=planar)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from decimal import Decimal, localcontext
@@ -17,6 +18,7 @@ from helpers import assert_gradient_matches, central_difference  # noqa: E402
 from dualnav.errors import ConstraintViolation, InvalidParameter  # noqa: E402
 from dualnav.navigation.core import navigation_function, wrap_angle  # noqa: E402
 from dualnav.navigation.dynamic import (  # noqa: E402
+    DynamicControl,
     DynamicNavigation,
     DynamicParams,
     ThetaNhRate,
@@ -300,6 +302,46 @@ def test_control_law_terms_and_decentralization():
         moved = nav.control(2, others, 0.25)  # others' headings and speeds are not read
         assert (moved.u, moved.omega, moved.phi) == (c.u, c.omega, c.phi)
         np.testing.assert_array_equal(moved.gradient, c.gradient)
+
+
+def test_control_is_a_plain_dynamic_control():
+    # make_control skips the frozen dataclass's __init__: the same object as the constructor's
+    nav = DynamicNavigation(DynamicParams(), PASS_GOALS, RADII)
+    control = nav.control(2, np.array(PASS_STARTS, dtype=float), 0.25)
+    assert type(control) is DynamicControl
+    fields = [f.name for f in dataclasses.fields(DynamicControl)]
+    assert list(vars(control)) == fields
+    rebuilt = DynamicControl(*(getattr(control, f) for f in fields))
+    assert control == rebuilt and repr(control) == repr(rebuilt)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        control.u = 0.0
+    assert control.gradient.shape == (2,) and control.gradient.dtype == np.float64
+
+
+def test_relation_factors_match_the_formulas_of_section_c2():
+    # the compiled RVF (dynamic_kernel) against eq. (2) of §C.2 written out, in floats
+    rng = np.random.default_rng(5)
+    lam, h = 1.0, 5.0
+    rvf = RelationVerification(5, 3, lam, h)
+    for _ in range(20):
+        beta = rng.uniform(1e-4, 0.5, 4)
+        bx, by = rng.normal(size=4), rng.normal(size=4)
+        g, log_g, gx, gy = rvf.relation_factors(beta, bx, by)
+        for r, comp in enumerate(rvf.complements):
+            b = [sum(beta[m] for m in rvf.members[q]) for q in range(rvf.n_relations)]
+            grad_b = [
+                np.array([sum(bx[m] for m in rvf.members[q]), sum(by[m] for m in rvf.members[q])])
+                for q in range(rvf.n_relations)
+            ]
+            c = math.prod(b[q] for q in comp) ** (1.0 / h)
+            expected = b[r] + lam * b[r] / (b[r] + c)
+            grad = (1.0 + lam * c / (b[r] + c) ** 2) * grad_b[r] - lam * b[r] * c / (
+                h * (b[r] + c) ** 2
+            ) * sum((grad_b[q] / b[q] for q in comp), np.zeros(2))
+            assert g[r] == pytest.approx(expected, rel=1e-13)
+            assert log_g[r] == pytest.approx(math.log(expected), rel=1e-13, abs=1e-14)
+            np.testing.assert_allclose([gx[r], gy[r]], grad, rtol=1e-12, atol=1e-14)
+        assert len(g) == 15
 
 
 def test_theta_nh_rate_is_a_backward_difference_that_skips_jumps():

@@ -15,8 +15,10 @@ under the navigation function of eq. (1) (§C.2)
 with :math:`G_i` the relation verification function (:mod:`dualnav.navigation.rvf`) or, as
 an option, :math:`\prod_j\beta_{ij}`. The value and gradient follow the log-domain form of
 §0 with the factors :math:`\{\beta_{0i}, H_{nh,i}, g_R\ \forall R\}` (or the pair
-:math:`\beta_{ij}`), evaluated on scalars for speed; the result equals
-:func:`dualnav.navigation.core.navigation_function` on the same factors.
+:math:`\beta_{ij}`); the result equals :func:`dualnav.navigation.core.navigation_function`
+on the same factors. The arithmetic of :math:`\phi_i`, :math:`G_i` and law (6) is compiled in
+:mod:`dualnav.navigation.dynamic_kernel`, its only implementation; this module keeps the
+checks, the names and the messages.
 
 Law (6) (§C.3), with :math:`S_i=\nabla\phi_i\cdot[\cos\theta_i,\sin\theta_i]`,
 :math:`K_{zi}=\|\nabla\phi_i\|^2+\|q_i-q_{di}\|^2`, :math:`a_i=|S_i|+M_i+g_i`:
@@ -47,12 +49,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
-from dualnav.navigation.core import NavigationValue, sgn, wrap_angle
+from dualnav.navigation import dynamic_kernel
+from dualnav.navigation.core import NavigationValue
 from dualnav.navigation.dynamic_params import (
     DynamicControl,
     DynamicParams,
     ThetaNhRate,
     cooperation,
+    make_control,
 )
 from dualnav.navigation.rvf import RelationVerification
 
@@ -65,6 +69,8 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+_FLOAT = np.dtype(np.float64)
+_empty = np.empty
 
 
 class DynamicNavigation:
@@ -106,15 +112,34 @@ class DynamicNavigation:
         self.names: tuple[str, ...] = tuple(names)
         self._rvf = [RelationVerification(n, i, params.lam, params.h, names) for i in range(n)]
         rad = radii.tolist()
-        self._others = [rvf.others for rvf in self._rvf]
-        self._contact = [[(rad[i] + rad[j]) ** 2 for j in self._others[i]] for i in range(n)]
+        others = [rvf.others for rvf in self._rvf]
         self._pair_names = [
-            [f"collision {names[i]}-{names[j]}" for j in self._others[i]] for i in range(n)
+            [f"collision {names[i]}-{names[j]}" for j in others[i]] for i in range(n)
         ]
-        self._goal = [(g[0], g[1], g[2], math.cos(g[2]), math.sin(g[2])) for g in goals.tolist()]
-        self._use_rvf = params.obstacle_function == "rvf"
-        self._r0 = params.reading == "R0"
-        self._log_x = math.log(params.X)
+        self._factor_count = (
+            self._rvf[0].n_relations if params.obstacle_function == "rvf" else n - 1
+        )
+        p = params
+        scalars = (
+            p.k,
+            p.X,
+            p.Y,
+            math.log(p.X),
+            p.eps_nh,
+            p.workspace_radius**2,
+            p.M,
+            p.g,
+            p.Kv,
+            p.Ktheta,
+            float(p.reading == "R0"),
+            float(p.obstacle_function == "rvf"),
+        )
+        self.kernel_args = dynamic_kernel.law_data(
+            scalars,
+            [(g[0], g[1], g[2], math.cos(g[2]), math.sin(g[2])) for g in goals.tolist()],
+            [[(rad[i] + rad[j]) ** 2 for j in others[i]] for i in range(n)],
+            self._rvf[0].kernel_args,
+        )
         self._warn_cooperation_at_goals()
 
     def _warn_cooperation_at_goals(self) -> None:
@@ -156,94 +181,52 @@ class DynamicNavigation:
                 f"agent index {i!r}: expected an int with 0 <= i < {len(self.names)}"
             )
 
-    def _positions(self, positions: ArrayLike, width: int) -> list[list[float]]:
-        arr = np.asarray(positions, dtype=float)
+    def _positions(self, positions: ArrayLike, width: int) -> FloatArray:
+        """``positions`` as a float array of shape ``(N, >= width)`` (the kernels check NaN)."""
+        if type(positions) is np.ndarray and positions.dtype == _FLOAT:
+            arr = positions
+        else:
+            arr = np.asarray(positions, dtype=float)
         if arr.ndim != 2 or arr.shape[0] != len(self.names) or arr.shape[1] < width:
             raise InvalidParameter(
                 f"states shape {arr.shape}: expected ({len(self.names)}, {width})"
             )
-        rows = arr.tolist()
-        for row, name in zip(rows, self.names, strict=True):
-            # A NaN position must not reach the factors, where it would read as a collision.
-            if not (math.isfinite(row[0]) and math.isfinite(row[1])):
-                raise InvalidParameter(
-                    f"position of agent {name} = {row[:2]}: expected 2 finite numbers [m]"
-                )
-        return rows
+        return arr
 
-    def _obstacle_terms(
-        self, i: int, pos: list[list[float]]
-    ) -> tuple[list[float], list[float], list[float], list[float]]:
-        """Factors of :math:`G_i` (g_R or β_ij), their logs and gradients; checks collisions."""
-        xi, yi = pos[i][0], pos[i][1]
-        beta, bdx, bdy = [], [], []
-        for m, j in enumerate(self._others[i]):
-            dx, dy = xi - pos[j][0], yi - pos[j][1]
-            value = dx * dx + dy * dy - self._contact[i][m]
-            if not value > 0.0:
-                raise ConstraintViolation(
-                    self._pair_names[i][m], value, f"centre distance {math.hypot(dx, dy):.6g} m"
-                )
-            beta.append(value)
-            bdx.append(2.0 * dx)
-            bdy.append(2.0 * dy)
-        if self._use_rvf:
-            return self._rvf[i].relation_factors(beta, bdx, bdy)
-        return beta, [math.log(b) for b in beta], bdx, bdy
+    def _raise(
+        self, status: int, i: int, m: int, value: float, pos: FloatArray, detail: bool = True
+    ) -> None:
+        """Raise what a :mod:`~dualnav.navigation.dynamic_kernel` function reported.
 
-    def _phi(self, i: int, pos: list[list[float]]) -> tuple[float, float, float, float]:
-        r""":math:`(\phi_i, \phi_x, \phi_y, \ln B)` by the §0 log-domain formula."""
-        p = self.params
-        xi, yi = pos[i][0], pos[i][1]
-        xd, yd, _, cd, sd = self._goal[i]
-        beta0 = p.workspace_radius**2 - xi * xi - yi * yi
-        if not beta0 > 0.0:
-            raise ConstraintViolation(
-                f"workspace boundary ({self.names[i]})", beta0, f"|q| = {math.hypot(xi, yi):.6g} m"
+        Args:
+            status: its status (``POSITION``, ``STATE``, ``WORKSPACE`` or ``COLLISION``).
+            i: the agent evaluated.
+            m: the agent (``POSITION``) or the other agent's position in the pairs of ``i``
+                (``COLLISION``).
+            value: the violated factor's value (``WORKSPACE``, ``COLLISION``).
+            pos: the positions or states it was given, shape ``(N, >= 2)``.
+            detail: whether a workspace violation tells :math:`|q_i|`.
+
+        Raises:
+            InvalidParameter: a position (or, from :meth:`control`, a state) is not finite.
+            ConstraintViolation: a collision (naming the pair) or outside the workspace.
+        """
+        if status == dynamic_kernel.POSITION:
+            row = pos[m].tolist()
+            raise InvalidParameter(
+                f"position of agent {self.names[m]} = {row[:2]}: expected 2 finite numbers [m]"
             )
-        g, log_g, gx, gy = self._obstacle_terms(i, pos)
-        ex, ey = xi - xd, yi - yd
-        eta = ex * cd + ey * sd
-        big_h = p.eps_nh + eta * eta
-        nx, ny = 2.0 * ex, 2.0 * ey
-        log_gi = math.fsum(log_g)
-        if log_gi <= self._log_x:  # f active: N gains f(G), grad N gains f'(G) G grad ln G
-            t = math.exp(log_gi) / p.X
-            f = p.Y * (1.0 + t * t * (2.0 * t - 3.0))
-            fg = 6.0 * p.Y * t * t * (t - 1.0)  # f'(G) * G
-            nx += fg * sum(a / b for a, b in zip(gx, g, strict=True))
-            ny += fg * sum(a / b for a, b in zip(gy, g, strict=True))
-        else:
-            f = 0.0
-        big_n = ex * ex + ey * ey + f
-        log_m = [math.log(beta0), math.log(big_h), *log_g]
-        dx_m = [-2.0 * xi, 2.0 * eta * cd, *gx]
-        dy_m = [-2.0 * yi, 2.0 * eta * sd, *gy]
-        log_b = math.fsum(log_m)
-        if big_n <= 0.0:
-            scale = math.exp(-log_b / p.k)
-            return 0.0, scale * nx, scale * ny, log_b
-        a = p.k * math.log(big_n)
-        big_l = max(a, log_b) + math.log1p(math.exp(-abs(a - log_b)))
-        c = math.exp(-big_l / p.k)
-        one_minus_w = math.exp(log_b - big_l)
-        sx = sy = 0.0
-        base = log_b - big_l
-        for lm, dxm, dym in zip(log_m, dx_m, dy_m, strict=True):
-            w = math.exp(base - lm)
-            sx += w * dxm
-            sy += w * dym
-        r = big_n / p.k
-        # N c rounds above 1 where N^k >> B; exp((a - L)/k) is accurate there and <= 1 (§0).
-        phi = math.exp((a - big_l) / p.k) if a >= log_b else big_n * c
-        return phi, c * (one_minus_w * nx - r * sx), c * (one_minus_w * ny - r * sy), log_b
-
-    def _theta_nh(self, i: int, x: float, y: float, phi_x: float, phi_y: float) -> float:
-        xd, yd, theta_d, cd, sd = self._goal[i]
-        if phi_x == 0.0 and phi_y == 0.0:
-            return theta_d
-        s = sgn((x - xd) * cd + (y - yd) * sd)
-        return math.atan2(s * phi_y, s * phi_x)
+        xi, yi = pos[i, 0], pos[i, 1]
+        if status == dynamic_kernel.WORKSPACE:
+            name = f"workspace boundary ({self.names[i]})"
+            if not detail:
+                raise ConstraintViolation(name, value)
+            raise ConstraintViolation(name, value, f"|q| = {math.hypot(xi, yi):.6g} m")
+        j = self._rvf[i].others[m]
+        dx, dy = float(xi - pos[j, 0]), float(yi - pos[j, 1])
+        raise ConstraintViolation(
+            self._pair_names[i][m], value, f"centre distance {math.hypot(dx, dy):.6g} m"
+        )
 
     # -- public API ------------------------------------------------------------------------
 
@@ -255,8 +238,12 @@ class DynamicNavigation:
                 workspace.
         """
         self._check_index(i)
-        phi, gx, gy, log_b = self._phi(i, self._positions(positions, 2))
-        return NavigationValue(phi, np.array([gx, gy]), log_b)
+        pos = self._positions(positions, 2)
+        grad = _empty(2)
+        status, m, value, phi, log_b = dynamic_kernel.evaluate(i, pos, self.kernel_args, grad)
+        if status != dynamic_kernel.OK:
+            self._raise(status, i, m, value, pos)
+        return NavigationValue(phi, grad, log_b)
 
     def theta_nh(self, i: int, positions: NDArray) -> float:
         r"""Absolute :math:`\theta_{nh,i}` [rad] (§C.3); θ_d where :math:`\nabla\phi=0`.
@@ -265,8 +252,10 @@ class DynamicNavigation:
         """
         self._check_index(i)
         pos = self._positions(positions, 2)
-        _, gx, gy, _ = self._phi(i, pos)
-        return self._theta_nh(i, pos[i][0], pos[i][1], gx, gy)
+        status, m, value, theta_nh = dynamic_kernel.theta_nh(i, pos, self.kernel_args)
+        if status != dynamic_kernel.OK:
+            self._raise(status, i, m, value, pos)
+        return theta_nh
 
     def control(self, i: int, states: NDArray, theta_nh_rate: float) -> DynamicControl:
         r"""Law (6) for agent ``i`` (§C.3) at states (N, 4) ``[x, y, θ, v]`` [m, m, rad, m/s].
@@ -274,45 +263,34 @@ class DynamicNavigation:
         Only row ``i`` is read in full; of the others only ``x, y``. ``theta_nh_rate`` is
         :math:`\dot\theta_{nh,i}` [rad/s] from :class:`ThetaNhRate`.
         """
-        self._check_index(i)
-        p = self.params
-        pos = self._positions(states, 4)
-        x, y, theta, v = pos[i][0], pos[i][1], pos[i][2], pos[i][3]
-        if not (math.isfinite(theta) and math.isfinite(v) and math.isfinite(theta_nh_rate)):
-            raise InvalidParameter(
-                f"agent {self.names[i]}: theta = {theta!r}, v = {v!r}, theta_nh_rate = "
-                f"{theta_nh_rate!r}: expected finite values"
-            )
-        phi, gx, gy, _ = self._phi(i, pos)
-        s_val = gx * math.cos(theta) + gy * math.sin(theta)
-        xd, yd = self._goal[i][0], self._goal[i][1]
-        kz = gx * gx + gy * gy + (x - xd) ** 2 + (y - yd) ** 2
-        damping = abs(s_val) + p.M + p.g
-        drive = -p.Kv * kz * sgn(v if self._r0 else s_val) + 0.0  # no -0.0
-        theta_nh = self._theta_nh(i, x, y, gx, gy)
-        omega = -p.Ktheta * wrap_angle(theta - theta_nh) + theta_nh_rate
-        return DynamicControl(
-            u=-damping * v + drive + 0.0,
-            omega=omega,
-            phi=phi,
-            gradient=np.array([gx, gy]),
-            S=s_val,
-            theta_nh=theta_nh,
-            damping=damping,
-            drive=drive,
-            Kz=kz,
+        if not (type(i) is int and 0 <= i < len(self.names)):
+            self._check_index(i)
+            i = int(i)
+        arr = self._positions(states, 4)
+        rate = theta_nh_rate if type(theta_nh_rate) is float else float(theta_nh_rate)
+        grad = _empty(2)
+        status, m, value, u, omega, phi, s_val, theta_nh, damping, drive, kz = (
+            dynamic_kernel.control(i, arr, rate, self.kernel_args, grad)
         )
+        if status != dynamic_kernel.OK:
+            if status == dynamic_kernel.STATE:
+                row = arr[i].tolist()
+                raise InvalidParameter(
+                    f"agent {self.names[i]}: theta = {row[2]!r}, v = {row[3]!r}, theta_nh_rate = "
+                    f"{theta_nh_rate!r}: expected finite values"
+                )
+            self._raise(status, i, m, value, arr)
+        return make_control(u, omega, phi, grad, s_val, theta_nh, damping, drive, kz)
 
     def obstacle_value(self, i: int, positions: NDArray) -> tuple[float, FloatArray]:
         r""":math:`G_i` and :math:`\nabla_{q_i}G_i` (RVF or product, §C.2) at positions (N, 2)."""
         self._check_index(i)
-        g, log_g, gx, gy = self._obstacle_terms(i, self._positions(positions, 2))
-        big_g = math.exp(math.fsum(log_g))
-        grad = [
-            sum(a / b for a, b in zip(gx, g, strict=True)),
-            sum(a / b for a, b in zip(gy, g, strict=True)),
-        ]
-        return big_g, big_g * np.array(grad)
+        pos = self._positions(positions, 2)
+        grad = _empty(2)
+        status, m, value, big_g = dynamic_kernel.obstacle_value(i, pos, self.kernel_args, grad)
+        if status != dynamic_kernel.OK:
+            self._raise(status, i, m, value, pos)
+        return big_g, grad
 
     def factors(self, i: int, positions: NDArray) -> list[tuple[str, float]]:
         r"""The named factors of :math:`B=\beta_{0i}H_{nh,i}G_i` (§C.2) at positions (N, 2).
@@ -326,19 +304,24 @@ class DynamicNavigation:
         """
         self._check_index(i)
         pos = self._positions(positions, 2)
-        xi, yi = pos[i][0], pos[i][1]
-        xd, yd, _, cd, sd = self._goal[i]
-        beta0 = self.params.workspace_radius**2 - xi * xi - yi * yi
-        if not beta0 > 0.0:
-            raise ConstraintViolation(f"workspace boundary ({self.names[i]})", beta0)
-        eta = (xi - xd) * cd + (yi - yd) * sd
-        g = self._obstacle_terms(i, pos)[0]
-        names = self._rvf[i].names if self._use_rvf else self._pair_names[i]
-        return [
-            (f"workspace boundary ({self.names[i]})", beta0),
-            (f"pseudo-obstacle ({self.names[i]})", self.params.eps_nh + eta * eta),
-            *zip(names, g, strict=True),
-        ]
+        out = _empty(2 + self._factor_count)
+        status, m, value = dynamic_kernel.factors(i, pos, self.kernel_args, out)
+        if status != dynamic_kernel.OK:
+            self._raise(status, i, m, value, pos, detail=False)
+        names = (
+            self._rvf[i].names if self.params.obstacle_function == "rvf" else self._pair_names[i]
+        )
+        return list(
+            zip(
+                [
+                    f"workspace boundary ({self.names[i]})",
+                    f"pseudo-obstacle ({self.names[i]})",
+                    *names,
+                ],
+                out.tolist(),
+                strict=True,
+            )
+        )
 
     def g_at_goals(self) -> FloatArray:
         r""":math:`G_i(q_{d1},\dots,q_{dN})` for every agent, shape ``(N,)``.

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
-__all__ = ["DynamicControl", "DynamicParams", "ThetaNhRate", "cooperation"]
+__all__ = ["DynamicControl", "DynamicParams", "ThetaNhRate", "cooperation", "make_control"]
 
 FloatArray = NDArray[np.float64]
 _TOML_KEYS = {"lambda": "lam"}  # λ is a Python keyword (SCENARIOS.md §1)
@@ -145,6 +145,58 @@ class DynamicControl:
     damping: float
     drive: float
     Kz: float
+
+
+_new_object = object.__new__
+_set_attribute = object.__setattr__
+
+
+def make_control(
+    u: float,
+    omega: float,
+    phi: float,
+    gradient: FloatArray,
+    s_val: float,
+    theta_nh: float,
+    damping: float,
+    drive: float,
+    kz: float,
+) -> DynamicControl:
+    r"""``DynamicControl(u, omega, phi, gradient, S, theta_nh, damping, drive, Kz)``, faster.
+
+    A frozen dataclass's ``__init__`` sets its 9 fields one ``object.__setattr__`` at a time,
+    as long as the compiled law (6) itself (:meth:`DynamicNavigation.control`); this sets the
+    instance's ``__dict__`` at once. The result is the same object (class, fields, ``==``,
+    ``repr``, frozen); a test compares the two, and this must follow the fields above.
+
+    Args:
+        u: :math:`u_i` [m/s²].
+        omega: :math:`\omega_i` [rad/s].
+        phi: :math:`\phi_i`.
+        gradient: :math:`\nabla_{q_i}\phi_i`, shape ``(2,)``.
+        s_val: :math:`S_i`.
+        theta_nh: :math:`\theta_{nh,i}` [rad].
+        damping: :math:`a_i=|S_i|+M_i+g_i`.
+        drive: :math:`-K_vK_{zi}\operatorname{sgn}(\cdot)`.
+        kz: :math:`K_{zi}`.
+    """
+    control = _new_object(DynamicControl)
+    _set_attribute(
+        control,
+        "__dict__",
+        {
+            "u": u,
+            "omega": omega,
+            "phi": phi,
+            "gradient": gradient,
+            "S": s_val,
+            "theta_nh": theta_nh,
+            "damping": damping,
+            "drive": drive,
+            "Kz": kz,
+        },
+    )
+    return control
 
 
 class ThetaNhRate:

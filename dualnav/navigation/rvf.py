@@ -22,7 +22,8 @@ and harmless), and :math:`\ln g_R=\ln b_R+\operatorname{log1p}(\lambda/(b_R+C))`
 by :math:`b_{R'}` is safe: in free space every :math:`\beta_{ij}>0`, hence
 :math:`b_{R'}\ge\min_j\beta_{ij}>0`; a pair with :math:`\beta_{ij}\le0` is refused before any
 relation is formed. The navigation function takes the individual :math:`g_R` as its
-factors (§0), never their product.
+factors (§0), never their product. The arithmetic is compiled in
+:mod:`dualnav.navigation.dynamic_kernel`; this module keeps the structure and the names.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import ConstraintViolation, InvalidParameter
+from dualnav.navigation import dynamic_kernel
 
 __all__ = ["RelationVerification"]
 
@@ -45,7 +47,9 @@ class RelationVerification:
     r"""The RVF :math:`G_i` of one agent over the others (EQUATIONS.md §C.2).
 
     The relation index structure (members and same-level complements of every relation) is
-    built once; :meth:`relation_factors` then works on plain floats.
+    built once, also as :attr:`kernel_args`, the layout of the compiled RVF
+    (:mod:`~dualnav.navigation.dynamic_kernel`, its only implementation) that
+    :meth:`relation_factors`, :meth:`value_and_gradient` and the dynamic law call.
 
     Args:
         n_agents: number of agents N >= 1.
@@ -59,6 +63,8 @@ class RelationVerification:
         members: per relation, the positions in ``others`` of its members.
         complements: per relation, the indices of the other relations of its level.
         names: per relation, ``"relation agentI:{agentJ,agentK}"``.
+        kernel_args: the relation structure for the kernels
+            (:func:`~dualnav.navigation.dynamic_kernel.relation_data`).
     """
 
     def __init__(
@@ -100,6 +106,9 @@ class RelationVerification:
             f"relation {own}:{{{','.join(names[self.others[m]] for m in rel)}}}"
             for rel in self.members
         )
+        self.kernel_args = dynamic_kernel.relation_data(
+            self.lam, self.inv_h, len(self.others), self.members
+        )
 
     @property
     def n_relations(self) -> int:
@@ -119,46 +128,15 @@ class RelationVerification:
         Returns:
             ``(g, log_g, g_dx, g_dy)``, one entry per relation.
         """
-        lam, inv_h = self.lam, self.inv_h
-        log, exp, log1p = math.log, math.exp, math.log1p
-        b: list[float] = []
-        bx: list[float] = []
-        by: list[float] = []
-        log_b: list[float] = []
-        lx: list[float] = []  # grad ln b_R: safe, b_R >= min beta > 0 in free space
-        ly: list[float] = []
-        for rel in self.members:
-            s = sx = sy = 0.0
-            for m in rel:
-                s += beta[m]
-                sx += beta_dx[m]
-                sy += beta_dy[m]
-            b.append(s)
-            bx.append(sx)
-            by.append(sy)
-            log_b.append(log(s))
-            lx.append(sx / s)
-            ly.append(sy / s)
-        g: list[float] = []
-        log_g: list[float] = []
-        gx: list[float] = []
-        gy: list[float] = []
-        for r, comp in enumerate(self.complements):
-            log_c = cx = cy = 0.0
-            for m in comp:  # B_{R^C} and its log-gradient, as sums of logs (no underflow)
-                log_c += log_b[m]
-                cx += lx[m]
-                cy += ly[m]
-            c = exp(inv_h * log_c)
-            br = b[r]
-            d = br + c
-            ratio = lam / d
-            g.append(br + br * ratio)
-            log_g.append(log_b[r] + log1p(ratio))
-            slope = 1.0 + ratio * c / d
-            coupling = ratio * br * c * inv_h / d
-            gx.append(slope * bx[r] - coupling * cx)
-            gy.append(slope * by[r] - coupling * cy)
+        n_others = len(self.others)
+        work = dynamic_kernel.work_space(n_others, len(self.members))
+        row = dynamic_kernel.PAIR_ROW
+        work[row, :n_others] = beta[:n_others]
+        work[row + 1, :n_others] = beta_dx[:n_others]
+        work[row + 2, :n_others] = beta_dy[:n_others]
+        count = dynamic_kernel.relation_factors(self.kernel_args, work) + 2
+        row = dynamic_kernel.FACTOR_ROW
+        g, log_g, gx, gy = work[row : row + 4, 2:count].tolist()
         return g, log_g, gx, gy
 
     def value_and_gradient(
@@ -169,25 +147,15 @@ class RelationVerification:
         Raises:
             ConstraintViolation: a pair with :math:`\beta_{ij}\le 0` (collision), named.
         """
-        pos = np.asarray(positions, dtype=float).tolist()
+        pos = np.asarray(positions, dtype=float)
         rad = np.asarray(radii, dtype=float).tolist()
-        xi, yi = pos[self.agent]
-        beta, bdx, bdy = [], [], []
-        for m, j in enumerate(self.others):
-            dx, dy = xi - pos[j][0], yi - pos[j][1]
-            value = dx * dx + dy * dy - (rad[self.agent] + rad[j]) ** 2
-            if not value > 0.0:
-                name = pair_names[m] if pair_names is not None else f"collision {self.agent}-{j}"
-                raise ConstraintViolation(name, value)
-            beta.append(value)
-            bdx.append(2.0 * dx)
-            bdy.append(2.0 * dy)
-        g, log_g, gx, gy = self.relation_factors(beta, bdx, bdy)
-        big_g = math.exp(math.fsum(log_g))
-        grad = np.array(
-            [
-                sum(a / b for a, b in zip(gx, g, strict=True)),
-                sum(a / b for a, b in zip(gy, g, strict=True)),
-            ]
+        contact = np.array([(rad[self.agent] + rad[j]) ** 2 for j in self.others])
+        grad = np.empty(2)
+        status, m, value, big_g = dynamic_kernel.rvf_value(
+            self.agent, pos, contact, self.kernel_args, grad
         )
-        return big_g, big_g * grad
+        if status != dynamic_kernel.OK:
+            j = self.others[m]
+            name = pair_names[m] if pair_names is not None else f"collision {self.agent}-{j}"
+            raise ConstraintViolation(name, value)
+        return big_g, grad
