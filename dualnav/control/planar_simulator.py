@@ -34,7 +34,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -49,6 +48,7 @@ from dualnav.control.schema import check_run_arguments
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter
 from dualnav.navigation.core import wrap_angle
+from dualnav.navigation.dynamic_params import make_control
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -355,7 +355,19 @@ class _DynamicRun(_Run):
             # omega is affine in the rate (law 6): one evaluation gives theta_nh and the rest.
             c = self.law.control(i, states, 0.0)
             rate = self.rates[i].update(c.theta_nh, self.period)
-            out.append(replace(c, omega=c.omega + rate) if rate else c)
+            if rate:  # dataclasses.replace, without its field-by-field __init__
+                c = make_control(
+                    c.u,
+                    c.omega + rate,
+                    c.phi,
+                    c.gradient,
+                    c.S,
+                    c.theta_nh,
+                    c.damping,
+                    c.drive,
+                    c.Kz,
+                )
+            out.append(c)
         return out
 
     def loop(self) -> None:
