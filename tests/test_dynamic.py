@@ -477,9 +477,12 @@ def test_x_not_below_g_at_the_destinations_is_warned():
         DynamicNavigation(base, PASS_GOALS, RADII)  # the paper's X = 1e-4 meets eq. (3)
 
 
-def test_progress_is_reported_within_a_long_output_interval():
-    from dualnav.control import load_planar_scenario, simulate_planar
+def test_progress_is_reported_within_a_long_output_interval(monkeypatch):
+    from dualnav.control import load_planar_scenario, planar_simulator, simulate_planar
     from dualnav.control.builtin import builtin_text
+
+    # every chance to report is taken: the run may be shorter than the 0.5 s interval
+    monkeypatch.setattr(planar_simulator, "PROGRESS_INTERVAL", 0.0)
 
     # dt = duration: one row at the end, 5000 control periods of 2 ms before it
     text = builtin_text("planar", "s1-pass")
@@ -488,5 +491,5 @@ def test_progress_is_reported_within_a_long_output_interval():
     simulate_planar(
         load_planar_scenario("long-dt", text), progress=lambda t, d: calls.append((t, d))
     )
-    assert calls, "no progress within the row"
-    assert all(0.0 < t < 10.0 and d == 10.0 for t, d in calls)
+    assert any(0.0 < t < 10.0 for t, _ in calls), "no progress within the row"
+    assert all(0.0 <= t <= 10.0 and d == 10.0 for t, d in calls)

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from dualnav.control.dynamic_substeps import COLLISION, STORE, substeps
 from dualnav.control.planar_records import MinimaTracker, PlanarResult, Recorder, output_times
 from dualnav.control.planar_scenario import (
     MAX_OUTPUT_ROWS,
@@ -45,7 +46,6 @@ from dualnav.control.planar_scenario import (
     load_planar_scenario,
 )
 from dualnav.control.schema import check_run_arguments
-from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter
 from dualnav.navigation.core import wrap_angle
 from dualnav.navigation.dynamic_params import make_control
@@ -70,6 +70,8 @@ _DIVERGENCE_HINTS = {
 #: output interval ``dt`` longer than this is split into equal control periods, so that the
 #: motion does not depend on ``dt`` (SCENARIOS.md §1: ``dt`` is the output interval).
 MAX_CONTROL_PERIOD = 2e-3
+#: Wall time [s] between two progress reports of a run.
+PROGRESS_INTERVAL = 0.5
 
 
 def simulate_planar(
@@ -153,7 +155,7 @@ class _Run:
         if self.progress is None:
             return
         now = time.perf_counter()
-        if now - self._last_progress >= 0.5:
+        if now - self._last_progress >= PROGRESS_INTERVAL:
             self._last_progress = now
             self.progress(t, self.duration)
 
@@ -415,30 +417,26 @@ class _DynamicRun(_Run):
         n_sub = max(1, math.ceil(sub_steps))
         tau = period / n_sub
         x = states.copy()
-        for _ in range(n_sub):
-            v_new, distance = hold_velocity(x[:, 3], a, b, tau, self.reading == "R0")
-            heading = x[:, 2] + 0.5 * tau * omega
-            previous = x[:, :2].copy()
-            x[:, 0] += distance * np.cos(heading)
-            x[:, 1] += distance * np.sin(heading)
-            x[:, 2] = [wrap_angle(th) for th in x[:, 2] + tau * omega]
-            x[:, 3] = v_new
-            self.steps += 1
-            self.tracker.update(x[:, :2], previous)
-            if not self._free(x[:, :2]):
+        tracker = self.tracker
+        last = np.array(tracker._last_stored, dtype=float)
+        done = 0
+        while done < n_sub:  # compiled, interrupted only to store a plot point or stop
+            reached, flags = substeps(
+                x, a, b, omega, tau, done, n_sub, self.reading == "R0", self._r_w**2,
+                self._radii, tracker._centers, tracker._obstacle_radii, tracker.path_length,
+                tracker.min_agent_distance, tracker.min_obstacle_clearance, last,
+                tracker._store_distance,
+            )  # fmt: skip
+            self.steps += reached - done
+            done = reached
+            if flags & STORE:
+                tracker._last_stored = last.copy()
+                tracker.dense_path.append(tracker._last_stored)
+            if flags & COLLISION:
                 self.status = "collision"
                 self.message = "two agents collided or an agent left the workspace"
                 return x
         return x
-
-    def _free(self, positions: np.ndarray) -> bool:
-        if np.any(np.einsum("ij,ij->i", positions, positions) >= self._r_w**2):
-            return False
-        diff = positions[:, None, :] - positions[None, :, :]
-        dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-        limit = self._radii[:, None] + self._radii[None, :]
-        np.fill_diagonal(dist, np.inf)
-        return bool(np.all(dist > limit))
 
 
 _LAW_RUNNERS: dict[str, type[_Run]] = {

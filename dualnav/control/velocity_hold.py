@@ -10,12 +10,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
-def hold_velocity(
-    v: np.ndarray, a: np.ndarray, b: np.ndarray, tau: float, set_valued: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    r"""Exact solution of :math:`\dot v = -a v + b` over ``tau`` [s], per agent.
+@njit(cache=True)
+def hold_velocity_into(
+    v: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    tau: float,
+    set_valued: bool,
+    v_new: np.ndarray,
+    dist: np.ndarray,
+) -> None:
+    r"""Exact solution of :math:`\dot v = -a v + b` over ``tau`` [s], per agent, in place.
 
     Args:
         v: speeds at the start [m/s], shape ``(N,)``.
@@ -24,21 +32,25 @@ def hold_velocity(
         tau: duration [s].
         set_valued: reading R0, where ``b = -c sgn(v)`` and sgn is set-valued at 0 (§C.3):
             the speed decays to 0 and stays there.
-
-    Returns:
-        The speeds after ``tau`` and the distances travelled [m], each shape ``(N,)``.
+        v_new: output, the speeds after ``tau`` [m/s].
+        dist: output, the distances travelled [m].
     """
-    if not set_valued and np.all(a > 0):
-        v_inf = b / a
-        decay = np.exp(-a * tau)
-        return v_inf + (v - v_inf) * decay, v_inf * tau + (v - v_inf) * (1.0 - decay) / a
-    v_new = np.empty_like(v)
-    dist = np.empty_like(v)
+    all_positive = True
     for i in range(v.size):
-        ai, vi = float(a[i]), float(v[i])
+        if not a[i] > 0:
+            all_positive = False
+    if not set_valued and all_positive:
+        for i in range(v.size):
+            v_inf = b[i] / a[i]
+            decay = math.exp(-a[i] * tau)
+            v_new[i] = v_inf + (v[i] - v_inf) * decay
+            dist[i] = v_inf * tau + (v[i] - v_inf) * (1.0 - decay) / a[i]
+        return
+    for i in range(v.size):
+        ai, vi = a[i], v[i]
         if set_valued:
             # b = -c sgn(v) with c >= 0; sgn is set-valued at 0: v = 0 stays 0.
-            c = abs(float(b[i]))
+            c = abs(b[i])
             if vi == 0.0:
                 v_new[i], dist[i] = 0.0, 0.0
                 continue
@@ -58,7 +70,7 @@ def hold_velocity(
                 travelled = speed * t_run - 0.5 * c * t_run * t_run
             v_new[i], dist[i] = s * max(new_speed, 0.0), s * max(travelled, 0.0)
             continue
-        bi = float(b[i])
+        bi = b[i]
         if ai > 0:
             v_inf = bi / ai
             e = math.exp(-ai * tau)
@@ -67,4 +79,26 @@ def hold_velocity(
         else:
             v_new[i] = vi + bi * tau
             dist[i] = vi * tau + 0.5 * bi * tau * tau
+
+
+def hold_velocity(
+    v: np.ndarray, a: np.ndarray, b: np.ndarray, tau: float, set_valued: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Exact solution of :math:`\dot v = -a v + b` over ``tau`` [s], per agent.
+
+    Args:
+        v: speeds at the start [m/s], shape ``(N,)``.
+        a: damping ``a >= 0`` [1/s], shape ``(N,)``, held over ``tau``.
+        b: drive [m/s^2], shape ``(N,)``, held over ``tau``.
+        tau: duration [s].
+        set_valued: reading R0, where ``b = -c sgn(v)`` and sgn is set-valued at 0 (§C.3):
+            the speed decays to 0 and stays there.
+
+    Returns:
+        The speeds after ``tau`` and the distances travelled [m], each shape ``(N,)``
+        (:func:`hold_velocity_into`, compiled).
+    """
+    v, a, b = (np.ascontiguousarray(x, dtype=float) for x in (v, a, b))
+    v_new, dist = np.empty_like(v), np.empty_like(v)
+    hold_velocity_into(v, a, b, float(tau), bool(set_valued), v_new, dist)
     return v_new, dist
