@@ -186,14 +186,15 @@ class FingerLaw:
             )
         return int(i)
 
-    def _rows(self, positions: ArrayLike) -> list[list[float]]:
-        p = np.asarray(positions, dtype=float)
+    def _positions(self, positions: ArrayLike) -> FloatArray:
+        """``positions`` as a fresh ``(n, d)`` float array, checked: what the kernel reads."""
+        p = np.array(positions, dtype=float)
         if p.shape != (self.n_fingers, self._dim):
             raise InvalidParameter(
                 f"positions have shape {p.shape}: expected ({self.n_fingers}, {self._dim}) "
                 "fingertip positions relative to the hand [m]"
             )
-        return p.tolist()
+        return p
 
     def _row(self, position: ArrayLike) -> list[float]:
         r = np.asarray(position, dtype=float)
@@ -255,14 +256,17 @@ class FingerLaw:
         theta = self._angle_factor(i, r, _norm2(r))[0]
         raise ConstraintViolation(self._fnames[i][2], value, self._angle_detail(i, theta))
 
-    def _phi(self, i: int, rows: Any) -> tuple[float, list[float], float]:
-        """``(phi, gradient, ln B)`` of finger ``i``; raises on a factor ``<= 0``."""
+    def _phi(self, i: int, positions: FloatArray) -> tuple[float, list[float], float]:
+        """``(phi, gradient, ln B)`` of finger ``i`` at checked positions (:meth:`_positions`).
+
+        Raises on a factor ``<= 0``.
+        """
         grad = np.empty(self._dim)
         status, phi, log_b, value, other = finger_kernel.finger_phi(
-            i, np.asarray(rows, dtype=float), self.kernel_args, grad
+            i, positions, self.kernel_args, grad
         )
         if status != finger_kernel.OK:
-            self.raise_violation(i, rows, status, value, other)
+            self.raise_violation(i, positions, status, value, other)
         return phi, grad.tolist(), log_b
 
     # --- the law ------------------------------------------------------------------------------
@@ -279,7 +283,7 @@ class FingerLaw:
                 finger and the constraint (``d_max``, ``d_min``, ``angle``,
                 ``spacing to finger X``) and carries the factor's value.
         """
-        phi, grad, log_b = self._phi(self._index(i), self._rows(positions))
+        phi, grad, log_b = self._phi(self._index(i), self._positions(positions))
         return NavigationValue(phi, np.array(grad), log_b)
 
     def phi_and_gradient(self, i: int, rows: Any) -> tuple[float, list[float], float]:
@@ -289,23 +293,21 @@ class FingerLaw:
         the shape are checked (the law is compiled and indexes without bounds checks).
         Raises as :meth:`evaluate`.
         """
-        positions = np.asarray(rows, dtype=float)
-        if positions.shape != (self.n_fingers, self._dim):
-            raise InvalidParameter(
-                f"positions have shape {positions.shape}: expected ({self.n_fingers}, "
-                f"{self._dim}) fingertip positions relative to the hand [m]"
-            )
-        return self._phi(self._index(i), positions)
+        return self._phi(self._index(i), self._positions(rows))
 
     def control(self, i: int, positions: ArrayLike) -> FloatArray:
         r"""Law (12): :math:`u_{i0} = -K\,\nabla_{q_{i0}}\phi_i` [m/s], shape ``(d,)``."""
         gain = -self._gain
-        return np.array([gain * g for g in self._phi(self._index(i), self._rows(positions))[1]])
+        return np.array(
+            [gain * g for g in self._phi(self._index(i), self._positions(positions))[1]]
+        )
 
     def controls(self, positions: ArrayLike) -> FloatArray:
         """Law (12) for every finger [m/s], shape ``(n, d)``."""
-        rows, gain = self._rows(positions), -self._gain
-        return np.array([[gain * g for g in self._phi(i, rows)[1]] for i in range(self.n_fingers)])
+        checked, gain = self._positions(positions), -self._gain
+        return np.array(
+            [[gain * g for g in self._phi(i, checked)[1]] for i in range(self.n_fingers)]
+        )
 
     # --- diagnostics and the QP rows: never raise on a violated constraint -------------------
     def margins(self, i: int, position: ArrayLike) -> FingerMargins:
@@ -333,7 +335,7 @@ class FingerLaw:
 
     def factors(self, i: int, positions: ArrayLike) -> list[tuple[str, float]]:
         """Every named factor of :math:`G_i` with its value (``<= 0`` when violated)."""
-        i, rows = self._index(i), self._rows(positions)
+        i, rows = self._index(i), self._positions(positions).tolist()
         r = rows[i]
         rho2 = _norm2(r)
         names = self._fnames[i]
