@@ -419,8 +419,8 @@ class Controller:
         )
         separation = math.inf
         if n_h >= 2:
-            a = config.frame_floats(self.hands[0].frame)[0]
-            b = config.frame_floats(self.hands[1].frame)[0]
+            a = config.frame_views(self.hands[0].frame)[0]
+            b = config.frame_views(self.hands[1].frame)[0]
             separation = math.dist(a, b)
         return Tick(
             q=q,

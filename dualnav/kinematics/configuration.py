@@ -205,15 +205,6 @@ class Configuration:
             self._placements_fresh = True
         return self._positions
 
-    def frame_floats(self, frame: Frame) -> tuple[list[float], list[list[float]]]:
-        """Position ``[3]`` and rotation ``[3][3]`` of ``frame`` as Python floats.
-
-        For per-frame arithmetic on 3-vectors, cheaper in Python floats than in arrays.
-        """
-        row = self.track_frame(frame)
-        self.tracked_positions()  # brings the placements up to date
-        return self._translation_views[row].tolist(), self._rotation_views[row].tolist()
-
     def frame_views(self, frame: Frame) -> tuple[FloatArray, FloatArray]:
         """Position ``(3,)`` and rotation ``(3, 3)`` of ``frame``: views of Pinocchio's data.
 
