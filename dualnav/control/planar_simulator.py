@@ -47,8 +47,7 @@ from dualnav.control.planar_scenario import (
 )
 from dualnav.control.schema import check_run_arguments
 from dualnav.errors import ConstraintViolation, InvalidParameter
-from dualnav.navigation.core import wrap_angle
-from dualnav.navigation.dynamic_params import make_control
+from dualnav.navigation.core import frozen_from_fields, wrap_angle
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -358,17 +357,7 @@ class _DynamicRun(_Run):
             c = self.law.control(i, states, 0.0)
             rate = self.rates[i].update(c.theta_nh, self.period)
             if rate:  # dataclasses.replace, without its field-by-field __init__
-                c = make_control(
-                    c.u,
-                    c.omega + rate,
-                    c.phi,
-                    c.gradient,
-                    c.S,
-                    c.theta_nh,
-                    c.damping,
-                    c.drive,
-                    c.Kz,
-                )
+                c = frozen_from_fields(type(c), {**vars(c), "omega": c.omega + rate})
             out.append(c)
         return out
 

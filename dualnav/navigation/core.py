@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +35,7 @@ from numpy.typing import NDArray
 from dualnav.errors import ConstraintViolation, InvalidParameter
 
 FloatArray = NDArray[np.float64]
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,24 @@ class NavigationValue:
     phi: float
     gradient: FloatArray
     log_b: float
+
+
+_new_object = object.__new__
+_set_attribute = object.__setattr__
+
+
+def frozen_from_fields(cls: type[T], fields: dict[str, Any]) -> T:
+    """An instance of the frozen dataclass ``cls`` holding ``fields``, without its ``__init__``.
+
+    ``fields`` names every field, in the class's order. A frozen dataclass's ``__init__``
+    sets its fields one ``object.__setattr__`` at a time, a third of a call of a compiled
+    law; this sets the instance's ``__dict__`` at once. The result is the same object
+    (class, fields, ``==``, ``repr``, frozen): the laws' tests compare it with the
+    constructor's.
+    """
+    instance = _new_object(cls)
+    _set_attribute(instance, "__dict__", fields)
+    return instance
 
 
 def wrap_angle(angle: float) -> float:

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.navigation.core import wrap_angle
+from dualnav.navigation.core import frozen_from_fields, wrap_angle
 
 __all__ = ["DynamicControl", "DynamicParams", "ThetaNhRate", "cooperation", "make_control"]
 
@@ -147,10 +147,6 @@ class DynamicControl:
     Kz: float
 
 
-_new_object = object.__new__
-_set_attribute = object.__setattr__
-
-
 def make_control(
     u: float,
     omega: float,
@@ -164,10 +160,8 @@ def make_control(
 ) -> DynamicControl:
     r"""``DynamicControl(u, omega, phi, gradient, S, theta_nh, damping, drive, Kz)``, faster.
 
-    A frozen dataclass's ``__init__`` sets its 9 fields one ``object.__setattr__`` at a time,
-    as long as the compiled law (6) itself (:meth:`DynamicNavigation.control`); this sets the
-    instance's ``__dict__`` at once. The result is the same object (class, fields, ``==``,
-    ``repr``, frozen); a test compares the two, and this must follow the fields above.
+    Built by :func:`~dualnav.navigation.core.frozen_from_fields` (the same object as the
+    constructor's; a test compares the two): the dictionary must follow the fields above.
 
     Args:
         u: :math:`u_i` [m/s²].
@@ -180,10 +174,8 @@ def make_control(
         drive: :math:`-K_vK_{zi}\operatorname{sgn}(\cdot)`.
         kz: :math:`K_{zi}`.
     """
-    control = _new_object(DynamicControl)
-    _set_attribute(
-        control,
-        "__dict__",
+    return frozen_from_fields(
+        DynamicControl,
         {
             "u": u,
             "omega": omega,
@@ -196,7 +188,6 @@ def make_control(
             "Kz": kz,
         },
     )
-    return control
 
 
 class ThetaNhRate:

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
+from dualnav.navigation.core import frozen_from_fields
 
 FloatArray = NDArray[np.float64]
 
@@ -112,10 +113,6 @@ class NonholonomicControl:
     branch: str
 
 
-_new_object = object.__new__
-_set_attribute = object.__setattr__
-
-
 def make_control(
     u: float,
     omega: float,
@@ -128,10 +125,8 @@ def make_control(
 ) -> NonholonomicControl:
     r"""``NonholonomicControl(u, omega, phi, gradient, s_val, delta, theta_nh, branch)``, faster.
 
-    A frozen dataclass's ``__init__`` sets its 8 fields one ``object.__setattr__`` at a time,
-    about a third of a call of law (7) (:meth:`NonholonomicNavigation.control`); this sets the
-    instance's ``__dict__`` at once. The result is the same object (class, fields, ``==``,
-    ``repr``, frozen); a test compares the two, and this must follow the fields above.
+    Built by :func:`~dualnav.navigation.core.frozen_from_fields` (the same object as the
+    constructor's; a test compares the two): the dictionary must follow the fields above.
 
     Args:
         u: :math:`u_i` [m/s].
@@ -143,10 +138,8 @@ def make_control(
         theta_nh: :math:`\theta_{nh,i}` [rad].
         branch: ``"track"`` or ``"descend"``.
     """
-    control = _new_object(NonholonomicControl)
-    _set_attribute(
-        control,
-        "__dict__",
+    return frozen_from_fields(
+        NonholonomicControl,
         {
             "u": u,
             "omega": omega,
@@ -158,4 +151,3 @@ def make_control(
             "branch": branch,
         },
     )
-    return control
