@@ -98,14 +98,19 @@ def substeps(
             for i in range(n):
                 last_stored[i, 0], last_stored[i, 1] = x[i, 0], x[i, 1]
             flags |= STORE
-        if n > 1:
-            for i in range(n):
-                nearest = math.inf
-                for j in range(n):
-                    if j != i:
-                        dx, dy = x[i, 0] - x[j, 0], x[i, 1] - x[j, 1]
-                        gap = math.sqrt(dx * dx + dy * dy) - (radii[i] + radii[j])
-                        nearest = min(nearest, gap)
+        # each pair's distance once: the run's minimum and the overlap check (free space)
+        for i in range(n):
+            if x[i, 0] * x[i, 0] + x[i, 1] * x[i, 1] >= r_w2:
+                flags |= COLLISION  # left the workspace
+            nearest = math.inf
+            for j in range(n):
+                if j != i:
+                    dx, dy = x[i, 0] - x[j, 0], x[i, 1] - x[j, 1]
+                    distance = math.sqrt(dx * dx + dy * dy)
+                    nearest = min(nearest, distance - (radii[i] + radii[j]))
+                    if not distance > radii[i] + radii[j]:
+                        flags |= COLLISION
+            if n > 1:
                 min_agent[i] = min(min_agent[i], nearest)
         if centers.shape[0]:
             for i in range(n):
@@ -114,15 +119,6 @@ def substeps(
                     dx, dy = x[i, 0] - centers[o, 0], x[i, 1] - centers[o, 1]
                     nearest = min(nearest, math.sqrt(dx * dx + dy * dy) - obstacle_radii[o])
                 min_clearance[i] = min(min_clearance[i], nearest)
-        # free space: inside the workspace, no two agents overlapping
-        for i in range(n):
-            if x[i, 0] * x[i, 0] + x[i, 1] * x[i, 1] >= r_w2:
-                flags |= COLLISION
-            for j in range(n):
-                if j != i:
-                    dx, dy = x[i, 0] - x[j, 0], x[i, 1] - x[j, 1]
-                    if not math.sqrt(dx * dx + dy * dy) > radii[i] + radii[j]:
-                        flags |= COLLISION
         if flags:
             return k + 1, flags
     return n_sub, 0
