@@ -358,3 +358,31 @@ def builtin_text_robot(name: str) -> str:
     from dualnav.control.builtin import builtin_text
 
     return builtin_text("robot", name)
+
+
+def test_a_hand_pushed_into_an_obstacle_is_held_and_the_other_hand_still_driven():
+    # the hands' law is evaluated for both at once; the one it cannot evaluate is held for
+    # the reason its own evaluation gives, the other gets its law (7) command as before
+    from dualnav.control.builtin import builtin_text
+
+    text = builtin_text("robot", "enclose")
+    robot = load_robot("dualnav-bimanual")
+    free = Controller(robot, load_robot_scenario("enclose", text))
+    q = free.q0
+    for _ in range(300):  # the left hand moves ~15 cm towards its goal
+        q = free.step(q).q_next
+    x, y = free.measure_hands(free.configuration)[0, :2].tolist()
+    blocked = text + f"\n[[obstacles]]\ncenter = [{x!r}, {y!r}]\nradius = 0.01\n"
+    controller = Controller(robot, load_robot_scenario("enclose", blocked))  # start: clear
+    tick = controller.step(q)
+    assert tick.held == ("left",)
+    assert tick.reason.startswith("hand left: obstacle 0 (center (")
+    assert "for agent 'left' is violated" in tick.reason and "holding it" in tick.reason
+    assert tick.hand_controls[0].tolist() == [0.0, 0.0] and tick.hand_phi[0] == 1.0
+    assert controller.twist_tasks[0]._command == (0.0, 0.0)
+    right = controller.hand_nav.control(1, tick.hand_states)
+    assert tick.hand_controls[1].tolist() == [right.u, right.omega]
+    assert tick.hand_phi[1] == right.phi > 0.0
+    np.testing.assert_array_equal(tick.hand_goals[1], controller.hand_nav.goal(1, tick.hand_states))
+    # the obstacle's QP row is violated too: relaxed, with the joint limits kept
+    assert tick.status == "relaxed" and np.isfinite(tick.q_next).all()

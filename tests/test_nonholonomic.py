@@ -282,6 +282,37 @@ def test_controls_stacks_each_agents_control():
     np.testing.assert_array_equal(nav.controls(poses), rows)
 
 
+def test_commands_into_is_each_agents_control_phi_and_goal_and_names_the_failures():
+    nav = make_nav()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        poses = rng.uniform([-1.0, -1.0, -4.0], [1.0, 1.0, 4.0], size=(2, 3))
+        controls, phi, goals = np.full((2, 2), 7.0), np.full(2, 7.0), np.full((2, 3), 7.0)
+        failed = nav.commands_into(poses, controls, phi, goals)
+        for i in range(2):
+            if i in failed:  # untouched, and control() raises the reason
+                assert controls[i].tolist() == [7.0, 7.0] and phi[i] == 7.0
+                with pytest.raises(ConstraintViolation):
+                    nav.control(i, poses)
+                continue
+            c = nav.control(i, poses)
+            assert controls[i].tolist() == [c.u, c.omega] and phi[i] == c.phi
+            assert goals[i].tolist() == nav.goal(i, poses).tolist()
+    # the leader inside obstacle 1: only it fails, the follower is evaluated
+    poses = np.array([[0.35, -0.25, 0.0], [-0.5, 0.5, 0.0]])
+    controls, phi, goals = np.zeros((2, 2)), np.ones(2), np.zeros((2, 3))
+    assert nav.commands_into(poses, controls, phi, goals) == [0]
+    assert controls[1].tolist() == [nav.control(1, poses).u, nav.control(1, poses).omega]
+    with pytest.raises(InvalidParameter, match="pose of agent 'follower'"):
+        nav.commands_into(np.array([[0.5, 0.3, 0.2], [np.nan, 0, 0]]), controls, phi, goals)
+    with pytest.raises(InvalidParameter, match=r"phi: got ndarray \(3,\).*shape \(2,\)"):
+        nav.commands_into(poses, controls, np.ones(3), goals)
+    read_only = np.zeros((2, 3))
+    read_only.flags.writeable = False
+    with pytest.raises(InvalidParameter, match="goals: .*writeable"):
+        nav.commands_into(poses, controls, phi, read_only)
+
+
 # -- values ------------------------------------------------------------------------------------
 
 

@@ -300,9 +300,47 @@ class Controller:
         controls = np.zeros((n_h, 2))
         phi = np.ones(n_h)  # 1 where the law cannot be evaluated: outside the free space
         goals = np.zeros((n_h, 3))
-        commands = np.zeros((n_h, 2))  # (speed along the heading, turn rate) sent to the QP
+        if self.hand_law == "dynamic":
+            commands = self._dynamic_commands(states, controls, phi, goals, reasons, held_agents)
+        else:
+            # law (7) for every hand in one call; a hand it cannot evaluate is held, for the
+            # reason its own evaluation raises
+            for i in self.hand_nav.commands_into(states, controls, phi, goals):
+                try:
+                    c = self.hand_nav.control(i, states)
+                except ConstraintViolation as exc:
+                    reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
+                    if held_agents is not None:
+                        held_agents.append(self.hand_names[i])
+                    continue
+                controls[i], phi[i], goals[i] = (c.u, c.omega), c.phi, self.hand_nav.goal(i, states)
+            commands = controls  # (speed along the heading, turn rate) sent to the QP
+        for i in range(n_h):
+            # saturated to what the arm can do, keeping the unicycle's path (control.targets)
+            speed, turn = saturate_unicycle(
+                float(commands[i, 0]),
+                float(commands[i, 1]),
+                self.scenario.hand_max_speed,
+                self.scenario.hand_max_turn_rate,
+            )
+            self.twist_tasks[i].set_unicycle_command(speed, turn)
+        return states, controls, phi, goals
+
+    def _dynamic_commands(
+        self,
+        states: np.ndarray,
+        controls: np.ndarray,
+        phi: np.ndarray,
+        goals: np.ndarray,
+        reasons: list[str],
+        held_agents: list[str] | None,
+    ) -> np.ndarray:
+        """§C for every hand: fills ``controls``, ``phi``, ``goals``, advances the speeds.
+
+        Returns the commands ``(speed, turn rate)`` sent to the QP, ``(H, 2)``.
+        """
+        n_h = len(self.hands)
         agent_states = self._agent_states(states)
-        dynamic = self.hand_law == "dynamic"
         damping, drive, held = np.zeros(n_h), np.zeros(n_h), np.zeros(n_h, dtype=bool)
         for i in range(n_h):
             try:
@@ -314,32 +352,19 @@ class Controller:
                 held[i] = True
                 continue
             phi[i] = c.phi
-            if dynamic:
-                rate = self._rates[i].update(c.theta_nh, self.dt) if self._rates else 0.0
-                controls[i] = (c.u, c.omega + rate)
-                damping[i], drive[i] = c.damping, c.drive
-                goals[i] = self.hand_nav.goals[i]
-            else:
-                controls[i] = commands[i] = (c.u, c.omega)
-                goals[i] = self.hand_nav.goal(i, states)
-        if dynamic:
-            # The speed is the controller's own state: v' = u held over the period.
-            r0 = self.hand_nav.params.reading == "R0"
-            self.speeds = np.where(
-                held, 0.0, hold_velocity(self.speeds, damping, drive, self.dt, r0)[0]
-            )
-            commands[:, 0] = self.speeds
-            commands[:, 1] = np.where(held, 0.0, controls[:, 1])
-        for i in range(n_h):
-            # saturated to what the arm can do, keeping the unicycle's path (control.targets)
-            speed, turn = saturate_unicycle(
-                float(commands[i, 0]),
-                float(commands[i, 1]),
-                self.scenario.hand_max_speed,
-                self.scenario.hand_max_turn_rate,
-            )
-            self.twist_tasks[i].set_unicycle_command(speed, turn)
-        return states, controls, phi, goals
+            rate = self._rates[i].update(c.theta_nh, self.dt) if self._rates else 0.0
+            controls[i] = (c.u, c.omega + rate)
+            damping[i], drive[i] = c.damping, c.drive
+            goals[i] = self.hand_nav.goals[i]
+        # The speed is the controller's own state: v' = u held over the period.
+        r0 = self.hand_nav.params.reading == "R0"
+        self.speeds = np.where(
+            held, 0.0, hold_velocity(self.speeds, damping, drive, self.dt, r0)[0]
+        )
+        commands = np.zeros((n_h, 2))
+        commands[:, 0] = self.speeds
+        commands[:, 1] = np.where(held, 0.0, controls[:, 1])
+        return commands
 
     def command_fingers(
         self, config: Configuration, reasons: list[str], held_agents: list[str] | None = None

@@ -142,6 +142,7 @@ class NonholonomicNavigation:
                 ]
             )
         self._shape = (n, 3)
+        self._status = np.zeros(n, dtype=np.int64)  # commands_into's scratch
         self.kernel_args = self._kernel_args(goals_checked)
 
     def _kernel_args(self, goals: list[tuple[float, float, float] | None]) -> FloatArray:
@@ -285,6 +286,52 @@ class NonholonomicNavigation:
             bad = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
             self._raise_overflow(bad, array, f"u = {out[bad, 0]}, omega = {out[bad, 1]}")
         return out
+
+    def commands_into(
+        self, poses: ArrayLike, controls: FloatArray, phi: FloatArray, goals: FloatArray
+    ) -> list[int]:
+        r"""Law (7), :math:`\phi_i` and the goal of every agent into the arrays; the failures.
+
+        One compiled call for a control tick (the same numbers as :meth:`control` and
+        :meth:`goal`, agent by agent). An agent that cannot be evaluated keeps its rows as
+        they were and is returned: :meth:`control` on it raises the reason.
+
+        Args:
+            poses: all poses :math:`[x, y, \theta]`, shape ``(N, 3)``.
+            controls: output, rows ``[u_i, omega_i]`` [m/s, rad/s], float ``(N, 2)``.
+            phi: output, :math:`\phi_i`, float ``(N,)``.
+            goals: output, :math:`p_{di}` [m, m, rad], float ``(N, 3)``.
+
+        Returns:
+            The agents not evaluated, in index order.
+
+        Raises:
+            InvalidParameter: a pose is not finite, or an output array has the wrong shape.
+        """
+        array = self._poses(poses)
+        n = len(self._names)
+        for name, out, shape in (
+            ("controls", controls, (n, 2)),
+            ("phi", phi, (n,)),
+            ("goals", goals, (n, 3)),
+        ):
+            if not (
+                type(out) is np.ndarray
+                and out.dtype == _FLOAT
+                and out.shape == shape
+                and out.flags.writeable
+            ):
+                raise InvalidParameter(
+                    f"{name}: got {type(out).__name__} {getattr(out, 'shape', '')}: expected a "
+                    f"writeable float64 array of shape {shape}"
+                )
+        status = self._status
+        bad = nonholonomic_kernel.commands(array, self.kernel_args, controls, phi, goals, status)
+        if bad >= 0:
+            self._raise(nonholonomic_kernel.POSE, bad, -1, 0.0, array)
+        if not status.any():
+            return []
+        return np.flatnonzero(status).tolist()
 
     # -- input checks and the kernels' errors ---------------------------------------------------
 

@@ -38,6 +38,7 @@ __all__ = [
     "GOAL",
     "OK",
     "POSE",
+    "commands",
     "control",
     "controls",
     "evaluate",
@@ -401,6 +402,49 @@ def controls(poses: np.ndarray, law: np.ndarray, out: np.ndarray) -> tuple:
             return status, i, factor, value
         out[i, 0], out[i, 1] = u, omega
     return OK, -1, -1, 0.0
+
+
+@njit(cache=True)
+def commands(
+    poses: np.ndarray,
+    law: np.ndarray,
+    out: np.ndarray,
+    phi: np.ndarray,
+    goals: np.ndarray,
+    status: np.ndarray,
+) -> int:
+    r"""Law (7), :math:`\phi_i` and the goal of every agent, each agent on its own (§A.7).
+
+    What a control tick needs of the law in one call: an agent that cannot be evaluated
+    (a factor ``<= 0``, an overflowed :math:`\gamma_i`, outputs beyond float range) gets
+    its status and leaves its rows untouched; the others are evaluated as by
+    :func:`control`.
+
+    Args:
+        poses: every agent's pose, shape ``(N, 3)``.
+        law: the law's data (:func:`law_data`).
+        out: output, rows ``[u_i, omega_i]``, shape ``(N, 2)``.
+        phi: output, :math:`\phi_i`, shape ``(N,)``.
+        goals: output, :math:`p_{di}`, shape ``(N, 3)``.
+        status: output, each agent's status (``OK``, ``GOAL``, ``FACTOR``, or ``POSE`` for
+            non-finite outputs), shape ``(N,)``.
+
+    Returns:
+        The first agent whose pose is not finite (nothing written), or -1.
+    """
+    bad = _bad_pose(poses)
+    if bad >= 0:
+        return bad
+    grad = np.empty(3)
+    for i in range(poses.shape[0]):
+        result, _, _, u, omega, value, _, _, _, _ = _law(i, poses, law, grad)
+        if result == OK and not (math.isfinite(u) and math.isfinite(omega)):
+            result = POSE
+        status[i] = result
+        if result == OK:
+            out[i, 0], out[i, 1], phi[i] = u, omega, value
+            goals[i, 0], goals[i, 1], goals[i, 2] = _goal_of(i, poses, law)
+    return -1
 
 
 @njit(cache=True)
