@@ -90,6 +90,39 @@ def test_a_custom_barrier_limit_of_the_wrong_shape_is_refused_by_name():
     assert G.shape == (3, 5) and np.allclose(h, 0.5 * 1.0 / 0.01 / np.sqrt(5.0))
 
 
+def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
+    from dualnav.errors import InvalidParameter
+    from dualnav.kinematics import IKProblem
+    from dualnav.kinematics.limits.limit import Limit
+
+    class Plain(Limit):
+        name = "plain"
+
+        def __init__(self, rows, bounds):
+            self.rows, self.bounds = rows, bounds
+
+        def compute_qp_inequalities(self, configuration, dt):
+            return self.rows, self.bounds
+
+        def compute_margins(self, configuration):
+            return np.ones(1)
+
+        def margin_names(self):
+            return ("a",)
+
+        def row_names(self):
+            return tuple(f"plain {i}" for i in range(len(self.bounds)))
+
+    configuration = _sample_configuration()
+    nv = configuration.nv
+    for rows, bounds in ((np.ones((2, nv)), np.ones(3)), (np.ones((2, nv + 1)), np.ones(2))):
+        with pytest.raises(InvalidParameter, match="limit 'plain': rows of shape"):
+            IKProblem([], [Plain(rows, bounds)]).assemble(configuration, 0.01, 1e-6)
+    problem = IKProblem([], [Plain(np.ones((2, nv)).tolist(), [1.0, 2.0])])  # lists are fine
+    problem.assemble(configuration, 0.01, 1e-6)
+    assert problem.G.shape == (2, nv) and problem.h.tolist() == [1.0, 2.0]
+
+
 def test_a_custom_task_of_the_wrong_shape_is_refused_by_name_and_a_nan_target_is_not_lost():
     from dualnav.errors import InvalidParameter
     from dualnav.kinematics import IKProblem, Task

@@ -49,18 +49,18 @@ def checked_configuration(q: Any, model: Any) -> np.ndarray:
         raise InvalidParameter(f"q = {q!r}: expected {model.nq} numbers [rad or m]") from exc
     if q.shape != (model.nq,):
         raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
-    if not np.isfinite(q).all():
-        raise InvalidParameter(
-            f"q contains NaN or infinite values at indices "
-            f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
-        )
-    if np.abs(q).max(initial=0.0) > MAX_JOINT_MAGNITUDE:
+    if not np.abs(q).max(initial=0.0) <= MAX_JOINT_MAGNITUDE:  # also NaN and infinities
+        if not np.isfinite(q).all():
+            raise InvalidParameter(
+                f"q contains NaN or infinite values at indices "
+                f"{np.flatnonzero(~np.isfinite(q)).tolist()}"
+            )
         raise InvalidParameter(
             f"q contains values of magnitude > {MAX_JOINT_MAGNITUDE:g} at indices "
             f"{np.flatnonzero(np.abs(q) > MAX_JOINT_MAGNITUDE).tolist()}: expected joint "
             "positions [rad or m]"
         )
-    return q.copy()
+    return q  # np.array made it a fresh copy
 
 
 def warn_outside_limits(model: Any, q: np.ndarray, stacklevel: int = 3) -> None:

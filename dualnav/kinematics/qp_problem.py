@@ -131,7 +131,7 @@ class IKProblem:
     def _layout(self, configuration: Configuration, task_rows: list, limit_rows: list) -> None:
         """Allocate the arrays for these row counts and name the bounds and rows."""
         nv = configuration.nv
-        self._task_sizes = tuple(jacobian.shape[0] for jacobian, _ in task_rows)
+        self._task_sizes = tuple(rows[0].shape[0] for rows in task_rows)
         self._row_sizes = tuple(0 if rows is None else rows[1].size for rows in limit_rows)
         self.G = np.zeros((sum(self._row_sizes), nv))
         self.h = np.zeros(self.G.shape[0])
@@ -165,22 +165,17 @@ class IKProblem:
             raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
         if not (np.isfinite(damping) and damping >= 0.0):
             raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
-        task_rows = [
-            tuple(np.asarray(part, dtype=float) for part in group.compute_rows(configuration))
-            for group in self.groups
-        ]
-        limit_rows = [limit.compute_qp_inequalities(configuration, dt) for limit in self.limits]
-        self._check_shapes(configuration.nv, task_rows, limit_rows)
+        task_rows, limit_rows = self._evaluate(configuration, dt)
         if (
-            tuple(jacobian.shape[0] for jacobian, _ in task_rows) != self._task_sizes
+            tuple(jacobian.shape[0] for jacobian, _, _ in task_rows) != self._task_sizes
             or tuple(0 if r is None else r[1].size for r in limit_rows) != self._row_sizes
         ):
             self._layout(configuration, task_rows, limit_rows)
         # P = mu I + sum_t J_t^T W_t J_t, c = -sum_t J_t^T W_t v*_t, group by group in place
         np.copyto(self.P, self._damping_matrix(configuration.nv, damping))
         self.c.fill(0.0)
-        for group, (jacobian, target) in zip(self.groups, task_rows, strict=True):
-            add_weighted_gram(jacobian, group.weights(), target, self.P, self.c, self._columns)
+        for jacobian, target, weights in task_rows:
+            add_weighted_gram(jacobian, weights, target, self.P, self.c, self._columns)
         blocks = [rows for rows in limit_rows if rows is not None and rows[1].size]
         if len(blocks) == 1:
             self.G, self.h = blocks[0]
@@ -189,13 +184,18 @@ class IKProblem:
             self.h = np.concatenate([rows[1] for rows in blocks])
         self.lb, self.ub = self._bounds(configuration, dt)
 
-    def _check_shapes(self, nv: int, task_rows: list, limit_rows: list) -> None:
-        """Refuse rows of the wrong shape, naming the task or limit.
+    def _evaluate(self, configuration: Configuration, dt: float) -> tuple[list, list]:
+        """Every group's ``(J, v*, w)`` and every limit's rows, their shapes checked.
 
-        The cost's compiled loop indexes without bounds checks.
+        Rows of the wrong shape are refused naming the task or limit: the cost's compiled
+        loop indexes without bounds checks.
         """
-        for group, (jacobian, target) in zip(self.groups, task_rows, strict=True):
-            weights = np.asarray(group.weights())
+        nv = configuration.nv
+        task_rows = []
+        for group in self.groups:
+            jacobian, target = group.compute_rows(configuration)
+            jacobian, target = np.asarray(jacobian, dtype=float), np.asarray(target, dtype=float)
+            weights = np.asarray(group.weights(), dtype=float)  # read once per tick
             rows = jacobian.shape[0] if jacobian.ndim == 2 else -1
             if (
                 jacobian.ndim != 2
@@ -208,11 +208,21 @@ class IKProblem:
                     f"task {kinds}: Jacobian of shape {jacobian.shape}, target {target.shape} "
                     f"and weights {weights.shape}: expected (k, {nv}), (k,) and (k,)"
                 )
-        for limit, rows in zip(self.limits, limit_rows, strict=True):
-            if rows is not None and (rows[0].ndim != 2 or rows[0].shape[1] != nv):
+            task_rows.append((jacobian, target, weights))
+        limit_rows = []
+        for limit in self.limits:
+            rows = limit.compute_qp_inequalities(configuration, dt)
+            if rows is not None:
+                rows = (np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float))
+            if rows is not None and (
+                rows[0].ndim != 2 or rows[0].shape[1] != nv or rows[1].shape != rows[0].shape[:1]
+            ):
                 raise InvalidParameter(
-                    f"limit {limit.name!r}: rows of shape {rows[0].shape}: expected (m, {nv})"
+                    f"limit {limit.name!r}: rows of shape {rows[0].shape} and bounds of shape "
+                    f"{rows[1].shape}: expected (m, {nv}) and (m,)"
                 )
+            limit_rows.append(rows)
+        return task_rows, limit_rows
 
     def _damping_matrix(self, nv: int, damping: float) -> FloatArray:
         if self._damping[0] != damping or self._damping[1].shape != (nv, nv):
