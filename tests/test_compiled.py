@@ -121,6 +121,13 @@ def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
     problem = IKProblem([], [Plain(np.ones((2, nv)).tolist(), [1.0, 2.0])])  # lists are fine
     problem.assemble(configuration, 0.01, 1e-6)
     assert problem.G.shape == (2, nv) and problem.h.tolist() == [1.0, 2.0]
+    # a solver's answer of the wrong length is refused before the compiled check reads it
+    from dualnav.kinematics.qp import _checked
+
+    x, reason, _ = _checked(problem, "mine", np.zeros(nv + 1), "")
+    assert x is None and reason == f"mine returned a solution of shape ({nv + 1},)"
+    x, reason, slacks = _checked(problem, "mine", [0.0] * nv, "")  # a list is copied
+    assert reason == "" and x.shape == (nv,) and slacks.shape == (2 * nv + 2,)
 
 
 def test_a_custom_task_of_the_wrong_shape_is_refused_by_name_and_a_nan_target_is_not_lost():

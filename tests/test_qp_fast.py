@@ -275,3 +275,32 @@ def test_an_unknown_solver_lists_the_installed_ones_before_any_work():
             configuration, [PostureTask(configuration.q)], [JointLimits(case.model)], "cplex"
         )
     assert set(SOLVERS) == set(qpsolvers.available_solvers)
+
+
+def test_compiled_slacks_and_clip_are_numpys_formulas():
+    from dualnav.kinematics.qp_problem import slacks_and_clip
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n, m = int(rng.integers(1, 12)), int(rng.integers(0, 6))
+        x = rng.normal(size=n)
+        lb, ub = -np.abs(rng.normal(size=n)), np.abs(rng.normal(size=n))
+        lb[rng.random(n) < 0.2], ub[rng.random(n) < 0.2] = -np.inf, np.inf
+        ties = rng.random(n) < 0.2  # on a bound, with either sign of zero
+        x[ties] = np.where(rng.random(ties.sum()) < 0.5, 0.0, -0.0)
+        lb[ties] = np.where(rng.random(ties.sum()) < 0.5, 0.0, -0.0)
+        ub[ties] = np.abs(ub[ties])
+        G, h = rng.normal(size=(m, n)), rng.normal(size=m)
+        expected = np.concatenate([x - lb, ub - x, h - G @ x])
+        clipped = np.minimum(np.maximum(x, lb), ub)
+        out = np.empty(2 * n + m)
+        violation = slacks_and_clip(x, lb, ub, G, h, out)
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-14)
+        assert violation == pytest.approx(max(0.0, -expected.min()), abs=1e-14)
+        assert x.tobytes() == clipped.tobytes()  # bit for bit, signed zeros included
+    x = np.array([0.0, np.nan])
+    assert (
+        slacks_and_clip(x, -np.ones(2), np.ones(2), np.zeros((0, 2)), np.zeros(0), np.empty(4))
+        == np.inf
+    )
+    assert np.isnan(x[1])  # not clipped

@@ -32,6 +32,7 @@ tests; see ``benchmarks/tick.py`` for the figures).
 
 from __future__ import annotations
 
+import math
 import time
 import weakref
 from collections.abc import Sequence
@@ -169,13 +170,19 @@ def build_ik(
 def _checked(
     problem: IKProblem, solver: str, x: FloatArray | None, reason: str
 ) -> tuple[FloatArray | None, str, FloatArray | None]:
-    """``(x, reason, slacks)``, ``x = None`` if missing, non-finite or violating the limits."""
+    """``(x, reason, slacks)``, ``x = None`` if missing, non-finite or violating the limits.
+
+    A returned ``x`` is a new array, clipped to the bounds (solver round-off on hard
+    bounds); ``slacks`` are those of the solver's ``x`` before clipping.
+    """
     if x is None:
         return None, reason, None
-    if not np.isfinite(x).all():
+    x = np.array(x, dtype=float)  # ours to clip (a solver may hand out its own buffer)
+    if x.shape != problem.c.shape:
+        return None, f"{solver} returned a solution of shape {x.shape}", None
+    slacks, violation = problem.check_and_clip(x)
+    if violation == math.inf:
         return None, f"{solver} returned a non-finite solution", None
-    slacks = problem.slacks(x)
-    violation = -float(slacks.min(initial=0.0))
     if violation > FEASIBILITY_TOLERANCE:
         return None, f"{solver} solution violates the constraints by {violation:.3g}", None
     return x, "", slacks
@@ -275,10 +282,10 @@ def solve_ik(
         )
         if x_relaxed is not None and np.isfinite(x_relaxed).all():
             nv = configuration.nv
-            x, status = x_relaxed[:nv], RELAXED
+            x, status = np.array(x_relaxed[:nv], dtype=float), RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
-            slacks = problem.slacks(x)
             reason += _relaxed_rows(problem, x, x_relaxed[nv:])
+            slacks, _ = problem.check_and_clip(x)
         else:
             reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
     if x is None:
@@ -286,8 +293,7 @@ def solve_ik(
     solve_time = time.perf_counter() - start
     active: tuple[str, ...] = ()
     if status != ZERO:
-        x = np.minimum(np.maximum(x, problem.lb), problem.ub)  # solver round-off on hard bounds
-        assert slacks is not None  # computed with x
+        assert slacks is not None  # computed with x, which is clipped to the bounds
         names = problem.names
         active = tuple(names[i] for i in np.flatnonzero(slacks <= ACTIVE_TOLERANCE))
     q_next, scale = None, 1.0

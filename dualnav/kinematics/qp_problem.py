@@ -101,6 +101,51 @@ def add_weighted_gram(
             P[j, i] = P[i, j]
 
 
+@njit(cache=True)
+def slacks_and_clip(
+    x: FloatArray, lb: FloatArray, ub: FloatArray, G: FloatArray, h: FloatArray, out: FloatArray
+) -> float:
+    """``[x - lb, ub - x, h - G x]`` into ``out``, then ``x`` clipped to the bounds in place.
+
+    Args:
+        x: a solution, ``(n,)``; clipped to ``[lb, ub]`` in place (as
+            ``np.minimum(np.maximum(x, lb), ub)``) when it is finite.
+        lb: ``(n,)``.
+        ub: ``(n,)``.
+        G: ``(m, n)``.
+        h: ``(m,)``.
+        out: output, ``(2 n + m,)``.
+
+    Returns:
+        The largest violation ``max(0, -min(out))`` (NaN slacks are skipped), or ``inf``
+        (nothing written) if ``x`` is not finite.
+    """
+    n, m = x.shape[0], h.shape[0]
+    for j in range(n):
+        if not math.isfinite(x[j]):
+            return math.inf
+    worst = 0.0
+    for j in range(n):
+        below, above = x[j] - lb[j], ub[j] - x[j]
+        out[j], out[n + j] = below, above
+        if -below > worst:
+            worst = -below
+        if -above > worst:
+            worst = -above
+    for i in range(m):
+        row = 0.0
+        for j in range(n):
+            row += G[i, j] * x[j]
+        slack = h[i] - row
+        out[2 * n + i] = slack
+        if -slack > worst:
+            worst = -slack
+    for j in range(n):
+        value = x[j] if x[j] > lb[j] else lb[j]  # numpy's maximum / minimum on ties
+        x[j] = value if value < ub[j] else ub[j]
+    return worst
+
+
 class IKProblem:
     """The QP of one list of tasks and limits, its arrays reused tick after tick.
 
@@ -244,6 +289,17 @@ class IKProblem:
     def slacks(self, x: FloatArray) -> FloatArray:
         """``[x - lb, ub - x, h - G x]``: every bound's and row's slack, in :attr:`names` order."""
         return np.concatenate([x - self.lb, self.ub - x, self.h - self.G @ x])
+
+    def check_and_clip(self, x: FloatArray) -> tuple[FloatArray, float]:
+        """:meth:`slacks` of a solution and its largest violation; ``x`` clipped in place.
+
+        ``x`` (a float array of shape ``(nv,)`` the caller owns) is clipped to ``[lb, ub]``
+        after its slacks are taken. Returns ``(slacks, violation)``, ``violation = inf``
+        (slacks not computed) if ``x`` is not finite.
+        """
+        out = np.empty(2 * self.c.size + self.h.size)
+        violation = slacks_and_clip(x, self.lb, self.ub, self.G, self.h, out)
+        return out, violation
 
     def relaxed(self, slack_weight: float) -> tuple[FloatArray, ...]:
         r"""``(P, c, G, h, lb, ub)`` of the slack-relaxed problem (:mod:`~dualnav.kinematics.qp`).
