@@ -79,6 +79,7 @@ class Configuration:
         # views of the tracked frames' translations and rotations in self.data.oMf
         self._translation_views: list[FloatArray] = []
         self._rotation_views: list[FloatArray] = []
+        self._views: dict[Frame, tuple[FloatArray, FloatArray]] = {}  # frame_views, by frame
         self._positions = np.zeros((0, 3))
         self._frame_jacobians: dict[int, FloatArray] = {}
         self._joint_jacobians: FloatArray | None = None
@@ -211,9 +212,13 @@ class Configuration:
         Up to date, valid until the next update; for compiled per-frame arithmetic. Do not
         write to them.
         """
-        row = self.track_frame(frame)
-        self.tracked_positions()  # brings the placements up to date
-        return self._translation_views[row], self._rotation_views[row]
+        views = self._views.get(frame)
+        if views is None:
+            row = self.track_frame(frame)
+            views = self._views[frame] = (self._translation_views[row], self._rotation_views[row])
+        if not self._placements_fresh:
+            self.tracked_positions()  # brings the placements up to date
+        return views
 
     def tracked_rotations(self, rows: Sequence[int] | IndexArray) -> FloatArray:
         """Rotations to the world frame of the tracked frames in ``rows``, ``(k, 3, 3)``.

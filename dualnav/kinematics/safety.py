@@ -36,6 +36,8 @@ FloatArray = NDArray[np.float64]
 
 def collect_margins(configuration: Configuration, limits: Sequence[Limit]) -> FloatArray:
     """Every limit's margins at ``configuration``, concatenated, shape ``(p,)``."""
+    if len(limits) == 1:
+        return np.asarray(limits[0].compute_margins(configuration), dtype=float).reshape(-1)
     if not limits:
         return np.zeros(0)
     return np.concatenate([limit.compute_margins(configuration) for limit in limits])
@@ -62,6 +64,8 @@ def safe_step(
         shape ``(nq,)``, and the scale ``s`` in ``{1, 1/2, ..., 2^{-max_halvings}, 0}``.
     """
     velocity = np.asarray(velocity, dtype=float)
+    if not limits:  # nothing to check: the step as commanded
+        return configuration.integrate(velocity, dt), 1.0
     floor = np.minimum(collect_margins(configuration, limits), 0.0)
     candidate = configuration.scratch()
     scale = 1.0
