@@ -209,6 +209,8 @@ class StageLoop:
             controller.configuration, controller.tasks, controller.limits, DEFAULT_SOLVER
         )
         self.q = controller.q0
+        # the limits solve_ik's safety step checks: the others are exact inside the bounds
+        self.checked_limits = [limit for limit in controller.limits if not limit.exact_bounds]
         self.times: dict[str, list[float]] = {key: [] for key in self.STAGES}
 
     def run(self, ticks: int, timed: bool = True) -> None:
@@ -237,7 +239,7 @@ class StageLoop:
             )
             t4 = clock()
             velocity = tick.velocity if x is None else np.clip(x, problem.lb, problem.ub)
-            safe_step(config, velocity, dt, controller.limits)
+            safe_step(config, velocity, dt, self.checked_limits)
             t5 = clock()
             if timed:
                 for key, a, b in zip(
