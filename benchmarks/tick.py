@@ -18,7 +18,8 @@ installed QP solver. In the same run:
   targets), build the QP, solve it, integrate (with the safety step);
 * the default solver again with the garbage collector disabled in its timed loop;
 * the slope of the median tick against the number of fingertip agents (alex with 1 to 5
-  fingers per hand).
+  fingers per hand), and of the minima and of the sum of the stages' medians (steadier:
+  each loop follows its own trajectory, and the solver's work varies with it).
 
 All runs of one robot are interleaved (20 turns each), so that the load of other
 processes falls on all of them alike. The process is pinned to one core and OpenBLAS to one
@@ -339,15 +340,23 @@ def slope(ticks: int, warmup: int) -> dict[str, Any]:
         stages = [StageLoop(r, str(p)) for r, p in zip(robots, paths, strict=True)]
         interleave([*loops, *stages], ticks, warmup)
     ticks_us = [loop.result()["median_us"] for loop in loops]
+    minima_us = [loop.result()["min_us"] for loop in loops]
     stage_us = [{k: v["median_us"] for k, v in loop.result().items()} for loop in stages]
     fits = {"tick": float(np.polyfit(counts, ticks_us, 1)[0])}
     for key in StageLoop.STAGES:
         fits[key] = float(np.polyfit(counts, [s[key] for s in stage_us], 1)[0])
+    # Each closed loop follows its own trajectory (the QP's active set, hence the solver's
+    # work, differs with the number of fingers), so the medians of whole ticks scatter by
+    # tens of us; the minima and the sum of the stages' medians are steadier estimates.
+    stage_sums = [sum(s.values()) for s in stage_us]
     return {
         "fingertips": counts,
         "median_us": ticks_us,
+        "min_us": minima_us,
         "stage_median_us": stage_us,
         "us_per_fingertip": fits["tick"],
+        "min_us_per_fingertip": float(np.polyfit(counts, minima_us, 1)[0]),
+        "stage_sum_us_per_fingertip": float(np.polyfit(counts, stage_sums, 1)[0]),
         "stage_us_per_fingertip": fits,
     }
 
@@ -448,7 +457,9 @@ def main() -> None:
         )
         print(
             f"\n# alex, median tick by number of fingertip agents: {pairs}; slope "
-            f"{s['us_per_fingertip']:.1f} us per fingertip"
+            f"{s['us_per_fingertip']:.1f} us per fingertip (of the minima "
+            f"{s['min_us_per_fingertip']:.1f}, of the sum of the stages' medians "
+            f"{s['stage_sum_us_per_fingertip']:.1f})"
         )
         per_stage = ", ".join(
             f"{k} {v:.1f}" for k, v in s["stage_us_per_fingertip"].items() if k != "tick"

@@ -312,7 +312,7 @@ BAD_SCENARIOS = [
     (
         "qp-unknown-key",
         GRASP + "\n[qp]\nweight = 1\n",
-        ["qp.weight", "unknown key", "barrier_alpha"],
+        ["qp.weight = 1: unknown key", "barrier_alpha"],
     ),
     (
         "qp-barrier-alpha-above-one",

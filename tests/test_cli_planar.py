@@ -60,14 +60,19 @@ def _replace(text, old, new):
 BAD_FILES = [
     # (id, scenario text, substrings expected in the message)
     ("toml-syntax", FIG1 + "\n[[agents]\n", ["TOML syntax error"]),
-    ("unknown-top-key", FIG1 + "\nspeed = 3\n", ["speed", "unknown key"]),
-    ("unknown-param", _replace(FIG1, "k = 80.0", "kk = 80.0"), ["params.kk", "unknown parameter"]),
+    ("unknown-top-key", FIG1 + "\nspeed = 3\n", ["speed = 3: unknown key"]),
+    (
+        "unknown-param",
+        _replace(FIG1, "k = 80.0", "kk = 80.0"),
+        ["params.kk = 80.0: unknown parameter", "(did you mean 'k'?)"],
+    ),
     (
         "unknown-agent-key",
         _replace(FIG1, 'name = "leader"', 'name = "leader"\nsize = 1'),
-        ["agents[0].size", "unknown key"],
+        ["agents[0].size = 1: unknown key"],
     ),
     ("unknown-law", _replace(FIG1, '"nonholonomic"', '"holonomic"'), ["law", "'holonomic'"]),
+    ("boolean-k", _replace(FIG1, "k = 80.0", "k = true"), ["params.k = true: expected a number"]),
     ("missing-law", _replace(FIG1, 'law = "nonholonomic"', ""), ["law is missing"]),
     ("missing-duration", _replace(FIG1, "duration = 60.0", ""), ["duration is missing"]),
     ("dt-zero", _replace(FIG1, "dt = 0.01", "dt = 0.0"), ["dt = 0.0", "> 0"]),
@@ -117,7 +122,7 @@ BAD_FILES = [
     (
         "duplicate-names",
         _replace(FIG1, 'name = "follower"', 'name = "leader"'),
-        ["duplicate agent name"],
+        ["agents[1].name = 'leader': duplicate agent name (agents[0] has it)", "unique"],
     ),
     (
         "same-point",

@@ -31,11 +31,14 @@ __all__ = [
 
 def check_names(agents: tuple[PlanarAgent, ...]) -> None:
     """Agent names are unique."""
-    seen: set[str] = set()
+    seen: dict[str, int] = {}
     for i, agent in enumerate(agents):
         if agent.name in seen:
-            raise ScenarioError(f"agents[{i}].name = {agent.name!r}: duplicate agent name")
-        seen.add(agent.name)
+            raise ScenarioError(
+                f"agents[{i}].name = {agent.name!r}: duplicate agent name (agents"
+                f"[{seen[agent.name]}] has it); expected a name unique in the file"
+            )
+        seen[agent.name] = i
 
 
 def check_follow(agents: tuple[PlanarAgent, ...]) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from dualnav.control.planar_checks import check_follow, check_goals, check_names, check_start
 from dualnav.control.schema import Table, describe, parse_toml, read_text_file
-from dualnav.errors import InvalidParameter, ScenarioError
+from dualnav.errors import InvalidParameter, ScenarioError, suggest
 from dualnav.navigation.obstacles import CircleObstacle
 
 LAWS = ("nonholonomic", "fingers", "dynamic")
@@ -279,7 +279,8 @@ def _parse_params(law: str, table: Table) -> tuple[dict[str, Any], tuple[float, 
     for key in table.data:
         if key not in allowed:
             raise ScenarioError(
-                f"{table.key_path(key)}: unknown parameter for law {law!r}; expected one of "
+                f"{table.key_path(key)} = {describe(table.data[key])}: unknown parameter for "
+                f"law {law!r}{suggest(key, sorted(allowed))}; expected one of "
                 + ", ".join(sorted(allowed))
             )
         if key == "hand":

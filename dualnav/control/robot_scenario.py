@@ -229,7 +229,9 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
         for key in table.data:
             if key not in QP_DEFAULTS:
                 raise ScenarioError(
-                    f"qp.{key}: unknown key; expected one of " + ", ".join(sorted(QP_DEFAULTS))
+                    f"qp.{key} = {describe(table.data[key])}: unknown key"
+                    f"{suggest(key, sorted(QP_DEFAULTS))}; expected one of "
+                    + ", ".join(sorted(QP_DEFAULTS))
                 )
             if key == "barrier_alpha":
                 qp[key] = table.number(key, exclusive_minimum=0.0, maximum=1.0)

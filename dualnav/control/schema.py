@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from dualnav.errors import MAX_MAGNITUDE, InvalidParameter, ScenarioError
+from dualnav.errors import MAX_MAGNITUDE, InvalidParameter, ScenarioError, suggest
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -59,8 +59,8 @@ def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
 
 
 def describe(value: Any) -> str:
-    """A short rendering of ``value`` for messages."""
-    text = repr(value)
+    """A short rendering of ``value`` for messages (booleans spelled as TOML does)."""
+    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -154,8 +154,10 @@ class Table:
         allowed_set = set(allowed) if allowed is not None else self.used
         unknown = [k for k in self.data if k not in allowed_set]
         if unknown:
+            key = unknown[0]
             raise ScenarioError(
-                f"{self.key_path(unknown[0])}: unknown key; expected one of "
+                f"{self.key_path(key)} = {describe(self.data[key])}: unknown key"
+                f"{suggest(key, sorted(allowed_set))}; expected one of "
                 + ", ".join(sorted(allowed_set))
             )
 
