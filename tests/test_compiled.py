@@ -126,8 +126,11 @@ def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
 
     x, reason, _ = _checked(problem, "mine", np.zeros(nv + 1), "")
     assert x is None and reason == f"mine returned a solution of shape ({nv + 1},)"
-    x, reason, slacks = _checked(problem, "mine", [0.0] * nv, "")  # a list is copied
-    assert reason == "" and x.shape == (nv,) and slacks.shape == (2 * nv + 2,)
+    x, reason, active = _checked(problem, "mine", [0.0] * nv, "")  # a list is copied
+    assert reason == "" and x.shape == (nv,)
+    assert active == tuple(
+        problem.names[i] for i in np.flatnonzero(problem.slacks(np.zeros(nv)) <= 1e-7)
+    )
 
 
 def test_a_custom_task_of_the_wrong_shape_is_refused_by_name_and_a_nan_target_is_not_lost():

@@ -294,13 +294,12 @@ def test_compiled_slacks_and_clip_are_numpys_formulas():
         expected = np.concatenate([x - lb, ub - x, h - G @ x])
         clipped = np.minimum(np.maximum(x, lb), ub)
         out = np.empty(2 * n + m)
-        violation = slacks_and_clip(x, lb, ub, G, h, out)
+        violation, active = slacks_and_clip(x, lb, ub, G, h, 1e-7, out)
         np.testing.assert_allclose(out, expected, rtol=0, atol=1e-14)
         assert violation == pytest.approx(max(0.0, -expected.min()), abs=1e-14)
+        assert active == np.count_nonzero(out <= 1e-7) >= ties.sum()  # ties: slack 0
         assert x.tobytes() == clipped.tobytes()  # bit for bit, signed zeros included
     x = np.array([0.0, np.nan])
-    assert (
-        slacks_and_clip(x, -np.ones(2), np.ones(2), np.zeros((0, 2)), np.zeros(0), np.empty(4))
-        == np.inf
-    )
+    empty = (np.zeros((0, 2)), np.zeros(0))
+    assert slacks_and_clip(x, -np.ones(2), np.ones(2), *empty, 1e-7, np.empty(4)) == (np.inf, 0)
     assert np.isnan(x[1])  # not clipped

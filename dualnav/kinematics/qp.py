@@ -169,23 +169,23 @@ def build_ik(
 
 def _checked(
     problem: IKProblem, solver: str, x: FloatArray | None, reason: str
-) -> tuple[FloatArray | None, str, FloatArray | None]:
-    """``(x, reason, slacks)``, ``x = None`` if missing, non-finite or violating the limits.
+) -> tuple[FloatArray | None, str, tuple[str, ...]]:
+    """``(x, reason, active)``, ``x = None`` if missing, non-finite or violating the limits.
 
     A returned ``x`` is a new array, clipped to the bounds (solver round-off on hard
-    bounds); ``slacks`` are those of the solver's ``x`` before clipping.
+    bounds); ``active`` names the bounds and rows active at the solver's ``x``.
     """
     if x is None:
-        return None, reason, None
+        return None, reason, ()
     x = np.array(x, dtype=float)  # ours to clip (a solver may hand out its own buffer)
     if x.shape != problem.c.shape:
-        return None, f"{solver} returned a solution of shape {x.shape}", None
-    slacks, violation = problem.check_and_clip(x)
+        return None, f"{solver} returned a solution of shape {x.shape}", ()
+    _, violation, active = problem.check_and_clip(x, ACTIVE_TOLERANCE)
     if violation == math.inf:
-        return None, f"{solver} returned a non-finite solution", None
+        return None, f"{solver} returned a non-finite solution", ()
     if violation > FEASIBILITY_TOLERANCE:
-        return None, f"{solver} solution violates the constraints by {violation:.3g}", None
-    return x, "", slacks
+        return None, f"{solver} solution violates the constraints by {violation:.3g}", ()
+    return x, "", active
 
 
 def _relaxed_rows(problem: IKProblem, x: FloatArray, row_slacks: FloatArray, shown: int = 3) -> str:
@@ -273,7 +273,7 @@ def solve_ik(
     x, reason = backend.solve(
         problem.P, problem.c, problem.G, problem.h, problem.lb, problem.ub, problem.structure
     )
-    x, reason, slacks = _checked(problem, solver, x, reason)
+    x, reason, active = _checked(problem, solver, x, reason)
     status, max_slack = OPTIMAL, 0.0
     if x is None and not problem.hard_rows.all():
         P, c, G, h, lb, ub = problem.relaxed(slack_weight)
@@ -285,17 +285,12 @@ def solve_ik(
             x, status = np.array(x_relaxed[:nv], dtype=float), RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
             reason += _relaxed_rows(problem, x, x_relaxed[nv:])
-            slacks, _ = problem.check_and_clip(x)
+            active = problem.check_and_clip(x, ACTIVE_TOLERANCE)[2]
         else:
             reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
     if x is None:
         x, status = np.zeros(configuration.nv), ZERO
     solve_time = time.perf_counter() - start
-    active: tuple[str, ...] = ()
-    if status != ZERO:
-        assert slacks is not None  # computed with x, which is clipped to the bounds
-        names = problem.names
-        active = tuple(names[i] for i in np.flatnonzero(slacks <= ACTIVE_TOLERANCE))
     q_next, scale = None, 1.0
     if safety:
         # x lies within every limit's bounds here (clipped, or zero)

@@ -103,8 +103,14 @@ def add_weighted_gram(
 
 @njit(cache=True)
 def slacks_and_clip(
-    x: FloatArray, lb: FloatArray, ub: FloatArray, G: FloatArray, h: FloatArray, out: FloatArray
-) -> float:
+    x: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    G: FloatArray,
+    h: FloatArray,
+    tolerance: float,
+    out: FloatArray,
+) -> tuple[float, int]:
     """``[x - lb, ub - x, h - G x]`` into ``out``, then ``x`` clipped to the bounds in place.
 
     Args:
@@ -114,36 +120,36 @@ def slacks_and_clip(
         ub: ``(n,)``.
         G: ``(m, n)``.
         h: ``(m,)``.
+        tolerance: a slack ``<= tolerance`` counts as active.
         out: output, ``(2 n + m,)``.
 
     Returns:
-        The largest violation ``max(0, -min(out))`` (NaN slacks are skipped), or ``inf``
-        (nothing written) if ``x`` is not finite.
+        ``(violation, active)``: the largest violation ``max(0, -min(out))`` (NaN slacks
+        are skipped) and the number of active slacks; ``(inf, 0)`` (nothing written) if
+        ``x`` is not finite.
     """
     n, m = x.shape[0], h.shape[0]
     for j in range(n):
         if not math.isfinite(x[j]):
-            return math.inf
+            return math.inf, 0
     worst = 0.0
     for j in range(n):
-        below, above = x[j] - lb[j], ub[j] - x[j]
-        out[j], out[n + j] = below, above
-        if -below > worst:
-            worst = -below
-        if -above > worst:
-            worst = -above
+        out[j], out[n + j] = x[j] - lb[j], ub[j] - x[j]
     for i in range(m):
         row = 0.0
         for j in range(n):
             row += G[i, j] * x[j]
-        slack = h[i] - row
-        out[2 * n + i] = slack
-        if -slack > worst:
-            worst = -slack
+        out[2 * n + i] = h[i] - row
+    active = 0
+    for k in range(2 * n + m):
+        if -out[k] > worst:
+            worst = -out[k]
+        if out[k] <= tolerance:
+            active += 1
     for j in range(n):
         value = x[j] if x[j] > lb[j] else lb[j]  # numpy's maximum / minimum on ties
         x[j] = value if value < ub[j] else ub[j]
-    return worst
+    return worst, active
 
 
 class IKProblem:
@@ -290,16 +296,22 @@ class IKProblem:
         """``[x - lb, ub - x, h - G x]``: every bound's and row's slack, in :attr:`names` order."""
         return np.concatenate([x - self.lb, self.ub - x, self.h - self.G @ x])
 
-    def check_and_clip(self, x: FloatArray) -> tuple[FloatArray, float]:
-        """:meth:`slacks` of a solution and its largest violation; ``x`` clipped in place.
+    def check_and_clip(
+        self, x: FloatArray, tolerance: float
+    ) -> tuple[FloatArray, float, tuple[str, ...]]:
+        """:meth:`slacks` of a solution, its largest violation, its active bounds and rows.
 
         ``x`` (a float array of shape ``(nv,)`` the caller owns) is clipped to ``[lb, ub]``
-        after its slacks are taken. Returns ``(slacks, violation)``, ``violation = inf``
-        (slacks not computed) if ``x`` is not finite.
+        after its slacks are taken. Returns ``(slacks, violation, active)``: ``active``
+        names the slacks ``<= tolerance`` (in :attr:`names` order); ``violation = inf``
+        (slacks not computed, nothing active) if ``x`` is not finite.
         """
         out = np.empty(2 * self.c.size + self.h.size)
-        violation = slacks_and_clip(x, self.lb, self.ub, self.G, self.h, out)
-        return out, violation
+        violation, count = slacks_and_clip(x, self.lb, self.ub, self.G, self.h, tolerance, out)
+        if not count:
+            return out, violation, ()
+        names = self.names
+        return out, violation, tuple(names[i] for i in np.flatnonzero(out <= tolerance))
 
     def relaxed(self, slack_weight: float) -> tuple[FloatArray, ...]:
         r"""``(P, c, G, h, lb, ub)`` of the slack-relaxed problem (:mod:`~dualnav.kinematics.qp`).
