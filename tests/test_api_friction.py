@@ -14,6 +14,7 @@ from dualnav import (
     load_planar_scenario,
     load_robot,
     load_robot_scenario,
+    simulate_planar,
     simulate_robot,
 )
 from dualnav.control.builtin import builtin_text
@@ -83,3 +84,22 @@ def test_a_robot_path_is_relative_to_the_scenario_file_and_a_typo_fails_at_load(
         match=r"robot = 'dualnav-bimanul' \(did you mean 'dualnav-bimanual'\?\): not a bundled",
     ):
         load_robot_scenario("typo", text.replace(f'"{source.name}"', '"dualnav-bimanul"'))
+
+
+def test_a_duration_that_is_not_a_whole_number_of_steps_is_warned_with_the_end_time():
+    text = builtin_text("planar", "s0-fig1")  # dt = 0.01 s
+    scenario = load_planar_scenario("s0-fig1", text)
+    with pytest.warns(DualnavWarning, match=r"duration = 0\.055 s .* the run ends at t = 0\.05 s"):
+        result = simulate_planar(scenario, duration=0.055)
+    assert result.times[-1] == pytest.approx(0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 0.3 / 0.1 = 2.9999999999999996: three whole steps
+        simulate_planar(
+            load_planar_scenario("s0-fig1", text.replace("dt = 0.01", "dt = 0.1")), duration=0.3
+        )
+    uneven = text.replace("duration = 60.0", "duration = 0.05").replace("dt = 0.01", "dt = 0.03")
+    with pytest.warns(DualnavWarning, match=r"dt = 0\.03 s: the run ends at t = 0\.03 s"):
+        simulate_planar(load_planar_scenario("s0-fig1", uneven))
+    robot_scenario = load_robot_scenario("grasp")  # dt = 0.002 s
+    with pytest.warns(DualnavWarning, match=r"duration = 0\.011 s .* the run ends at t = 0\.01 s"):
+        simulate_robot(robot_scenario, duration=0.011)

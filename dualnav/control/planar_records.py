@@ -9,13 +9,13 @@ between two samples; :class:`PlanarResult` is both, returned by
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from dualnav.control.planar_scenario import PlanarScenario
+from dualnav.control.schema import sample_count
 
 __all__ = ["MinimaTracker", "PlanarResult", "Recorder", "output_times"]
 
@@ -146,5 +146,4 @@ def output_times(duration: float, dt: float) -> np.ndarray:
     When ``duration`` is not a multiple of ``dt`` the run ends at the last multiple below
     it, as ``dualnav run`` does.
     """
-    n = int(math.floor(duration / dt + 1e-9))
-    return dt * np.arange(n + 1)
+    return dt * np.arange(sample_count(duration, dt) + 1)

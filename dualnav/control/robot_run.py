@@ -26,7 +26,7 @@ from dualnav.control.robot_scenario import (
     load_robot_scenario,
     robot_reference,
 )
-from dualnav.control.schema import check_run_arguments
+from dualnav.control.schema import check_run_arguments, sample_count
 from dualnav.errors import InvalidParameter
 from dualnav.navigation.core import wrap_angle
 
@@ -95,7 +95,7 @@ def simulate_robot(
         on_tick=on_tick,
     )
     controller = Controller(robot, scenario)
-    n_ticks = int(math.floor(duration / scenario.dt + 1e-9))
+    n_ticks = sample_count(duration, scenario.dt)
     ticks: list[Tick] = []
     q = controller.q0
     status, message = "completed", ""

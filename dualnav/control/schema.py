@@ -10,13 +10,20 @@ from __future__ import annotations
 import math
 import numbers
 import sys
+import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dualnav.errors import MAX_MAGNITUDE, InvalidParameter, ScenarioError, suggest
+from dualnav.errors import (
+    MAX_MAGNITUDE,
+    DualnavWarning,
+    InvalidParameter,
+    ScenarioError,
+    suggest,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -162,6 +169,28 @@ class Table:
             )
 
 
+def sample_count(duration: float, dt: float) -> int:
+    """The number of steps of ``dt`` in a run of ``duration``: rows at ``0, dt, ..., n dt``.
+
+    When ``duration`` is not a multiple of ``dt`` the run ends at the last multiple below
+    it (a rounding of ``1e-9`` steps is forgiven: ``0.3 / 0.1`` is 3 steps).
+    """
+    return int(math.floor(duration / dt + 1e-9))
+
+
+def warn_uneven_duration(duration: float, dt: float, stacklevel: int = 3) -> None:
+    """Warn when the run cannot end at ``duration``: it is not a multiple of ``dt``."""
+    end = sample_count(duration, dt) * dt
+    if duration - end > 1e-9 * max(1.0, duration):
+        warnings.warn(
+            f"duration = {duration!r} s is not a multiple of dt = {dt!r} s: the run ends "
+            f"at t = {end:.9g} s, the last multiple of dt before it (its final errors are "
+            "taken there); use a duration that is a whole number of steps",
+            DualnavWarning,
+            stacklevel=stacklevel,
+        )
+
+
 def check_number(
     value: Any,
     where: str,
@@ -260,4 +289,5 @@ def check_run_arguments(
             f"{call}: duration = {length:g} s at dt = {dt:g} s is {length / dt:.3g} {steps}: "
             f"expected at most {max_steps:g}"
         )
+    warn_uneven_duration(length, dt, stacklevel=4)  # check_run_arguments <- simulate_* <- user
     return length
