@@ -418,6 +418,8 @@ def main() -> None:
             "dualnav": {k: default[k] for k in ("median_us", "p99_us", "min_us")},
             "pink": fastest,
             "ratio_median": default["median_us"] / fastest["median_us"] if fastest else None,
+            # steadier when the machine's speed moves during the run (medians move with it)
+            "ratio_min": default["min_us"] / fastest["min_us"] if fastest else None,
             "solver": DEFAULT_SOLVER,
             "agents": default["agents"],
             "nv": robot.model.nv,
@@ -430,7 +432,8 @@ def main() -> None:
         if fastest:
             print(
                 f"{name:<20}{'':<8}default {DEFAULT_SOLVER} vs pink's fastest "
-                f"({fastest['solver']}): ratio {entry['ratio_median']:.2f}"
+                f"({fastest['solver']}): ratio {entry['ratio_median']:.2f} (of the minima "
+                f"{entry['ratio_min']:.2f})"
             )
     print("\n# stages of the tick, default solver (median / p99 / min, us)")
     for name, entry in results["robots"].items():
