@@ -118,6 +118,17 @@ def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
     for rows, bounds in ((np.ones((2, nv)), np.ones(3)), (np.ones((2, nv + 1)), np.ones(2))):
         with pytest.raises(InvalidParameter, match="limit 'plain': rows of shape"):
             IKProblem([], [Plain(rows, bounds)]).assemble(configuration, 0.01, 1e-6)
+
+    class Bounded(Plain):
+        def compute_qp_bounds(self, configuration, dt):
+            return -np.ones(nv - 1), np.ones(nv - 1)
+
+    with pytest.raises(
+        InvalidParameter,
+        match=rf"limit 'plain': velocity bounds of shapes "
+        rf"\({nv - 1},\) and \({nv - 1},\): expected \({nv},\) each",
+    ):
+        IKProblem([], [Bounded(np.ones((2, nv)), np.ones(2))]).assemble(configuration, 0.01, 0.0)
     problem = IKProblem([], [Plain(np.ones((2, nv)).tolist(), [1.0, 2.0])])  # lists are fine
     problem.assemble(configuration, 0.01, 1e-6)
     assert problem.G.shape == (2, nv) and problem.h.tolist() == [1.0, 2.0]

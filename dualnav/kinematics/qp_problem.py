@@ -281,12 +281,23 @@ class IKProblem:
         return self._damping[1]
 
     def _bounds(self, configuration: Configuration, dt: float) -> tuple[FloatArray, FloatArray]:
+        """The tightest of every limit's velocity bounds (shapes checked: compiled readers)."""
+        nv = configuration.nv
         lb = ub = None
         for limit in self.limits:
             bounds = limit.compute_qp_bounds(configuration, dt)
             if bounds is not None:
-                lb = bounds[0] if lb is None else np.maximum(lb, bounds[0])
-                ub = bounds[1] if ub is None else np.minimum(ub, bounds[1])
+                lower, upper = (
+                    np.asarray(bounds[0], dtype=float),
+                    np.asarray(bounds[1], dtype=float),
+                )
+                if lower.shape != (nv,) or upper.shape != (nv,):
+                    raise InvalidParameter(
+                        f"limit {limit.name!r}: velocity bounds of shapes {lower.shape} and "
+                        f"{upper.shape}: expected ({nv},) each"
+                    )
+                lb = lower if lb is None else np.maximum(lb, lower)
+                ub = upper if ub is None else np.minimum(ub, upper)
         if lb is None or ub is None:
             infinite = np.full(configuration.nv, np.inf)
             return -infinite, infinite
