@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 
+import numpy as np
 import pytest
 
 import dualnav
@@ -100,6 +101,12 @@ def test_a_duration_that_is_not_a_whole_number_of_steps_is_warned_with_the_end_t
     uneven = text.replace("duration = 60.0", "duration = 0.05").replace("dt = 0.01", "dt = 0.03")
     with pytest.warns(DualnavWarning, match=r"dt = 0\.03 s: the run ends at t = 0\.03 s"):
         simulate_planar(load_planar_scenario("s0-fig1", uneven))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a float32 duration is a whole number of steps too
+        fine = text.replace("dt = 0.01", "dt = 0.1")
+        simulate_planar(load_planar_scenario("s0-fig1", fine), duration=np.float32(0.3))
+    with pytest.raises(InvalidParameter, match=r"duration = True: expected None"):
+        simulate_planar(scenario, duration=True)  # a Python value, shown as Python writes it
     robot_scenario = load_robot_scenario("grasp")  # dt = 0.002 s
     with pytest.warns(DualnavWarning, match=r"duration = 0\.011 s .* the run ends at t = 0\.01 s"):
         simulate_robot(robot_scenario, duration=0.011)

@@ -129,6 +129,30 @@ def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
         rf"\({nv - 1},\) and \({nv - 1},\): expected \({nv},\) each",
     ):
         IKProblem([], [Bounded(np.ones((2, nv)), np.ones(2))]).assemble(configuration, 0.01, 0.0)
+
+    class NanBound(Plain):
+        def compute_qp_bounds(self, configuration, dt):
+            lower = -np.ones(nv)
+            lower[3] = np.nan
+            return lower, np.full(nv, 10.0)
+
+    with pytest.raises(InvalidParameter, match=r"velocity bounds contain NaN at joints \[3\]"):
+        IKProblem([], [NanBound(np.ones((2, nv)), np.ones(2))]).assemble(configuration, 0.01, 0.0)
+
+    class Scalar(Plain):  # a scalar bound applies to every joint, as numpy broadcasts it
+        def compute_qp_bounds(self, configuration, dt):
+            return -2.0, np.array([3.0])
+
+    scalar = IKProblem([], [Scalar(np.ones((2, nv)), np.ones(2))])
+    scalar.assemble(configuration, 0.01, 0.0)
+    assert scalar.lb.tolist() == [-2.0] * nv and scalar.ub.tolist() == [3.0] * nv
+    for bad in (np.zeros(nv + 1), np.zeros(nv - 1), np.zeros(nv, dtype=int), [0.0] * nv):
+        with pytest.raises(InvalidParameter, match="check_and_clip: x = .* expected a writeable"):
+            scalar.check_and_clip(bad, 1e-7)
+    read_only = np.zeros(nv)
+    read_only.flags.writeable = False
+    with pytest.raises(InvalidParameter, match="check_and_clip"):
+        scalar.check_and_clip(read_only, 1e-7)
     problem = IKProblem([], [Plain(np.ones((2, nv)).tolist(), [1.0, 2.0])])  # lists are fine
     problem.assemble(configuration, 0.01, 1e-6)
     assert problem.G.shape == (2, nv) and problem.h.tolist() == [1.0, 2.0]
@@ -142,6 +166,35 @@ def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
     assert active == tuple(
         problem.names[i] for i in np.flatnonzero(problem.slacks(np.zeros(nv)) <= 1e-7)
     )
+
+
+def test_a_solver_answer_of_the_wrong_length_is_refused_in_the_relaxed_problem_too(monkeypatch):
+    # the relaxed solution is read by the compiled check like the first one: its length
+    # is checked first (an odd backend output, forced here)
+    from dualnav.kinematics import JointLimits, PostureTask, solve_ik
+    from dualnav.kinematics.limits.limit import BarrierLimit
+    from dualnav.kinematics.qp_backends import DaqpBackend
+
+    class Soft(BarrierLimit):  # one soft row: the relaxed problem is tried
+        name = "soft"
+
+        def compute_margins(self, configuration):
+            return np.ones(1)
+
+        def compute_margin_jacobian(self, configuration):
+            return np.ones((1, configuration.nv))
+
+        def margin_names(self):
+            return ("soft",)
+
+    configuration = _sample_configuration()
+    nv = configuration.nv
+    monkeypatch.setattr(DaqpBackend, "run", lambda self, *args: (np.zeros(nv + 3), ""))
+    limits = [JointLimits(configuration.model), Soft()]
+    result = solve_ik(configuration, [PostureTask(configuration.q)], limits, 0.01)
+    assert result.status == "zero" and np.all(result.velocity == 0.0)
+    assert f"daqp returned a solution of shape ({nv + 3},)" in result.info.reason
+    assert f"relaxed problem: daqp returned a solution of shape ({nv + 3},)" in result.info.reason
 
 
 def test_a_custom_task_of_the_wrong_shape_is_refused_by_name_and_a_nan_target_is_not_lost():

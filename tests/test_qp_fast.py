@@ -67,6 +67,28 @@ def test_tracked_placements_and_frame_jacobians_are_pinocchios(case):
             assert np.array_equal(configuration.frame_jacobian(name), expected)
 
 
+def test_frame_views_by_name_index_and_numpy_index_are_pinocchios_at_every_update():
+    case = ROBOT_CASES[0]
+    model = case.model
+    data = model.createData()
+    configuration = Configuration(model)
+    name = model.frames[5].name
+    keys = (name, 5, np.int64(5), name, 5)  # the second lookups come from the cache
+    for q in random_configurations(model, 3, seed=2):
+        for update in (configuration.update, configuration.update_placements):
+            update(q)
+            pin.framesForwardKinematics(model, data, q)
+            for key in keys:
+                position, rotation = configuration.frame_views(key)
+                assert np.array_equal(position, data.oMf[5].translation)
+                assert np.array_equal(rotation, data.oMf[5].rotation)
+    with pytest.raises(Exception) as cached:
+        configuration.frame_views(5.0)  # not taken for frame 5 (5.0 == 5 as a dict key)
+    with pytest.raises(Exception) as fresh:
+        Configuration(model).frame_views(5.0)
+    assert type(cached.value) is type(fresh.value)
+
+
 @pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
 def test_batched_fingertip_jacobians_equal_the_frame_by_frame_formula(case):
     """(J_O - [p_j]x J_w)(S_j - S_H) is the §D.1 formula, also when H is not an ancestor."""
@@ -300,6 +322,13 @@ def test_compiled_slacks_and_clip_are_numpys_formulas():
         assert active == np.count_nonzero(out <= 1e-7) >= ties.sum()  # ties: slack 0
         assert x.tobytes() == clipped.tobytes()  # bit for bit, signed zeros included
     x = np.array([0.0, np.nan])
+    # NaN bounds (refused by IKProblem, but the kernel keeps numpy's meaning): NaN out
+    for lower, upper in ((np.nan, 1.0), (-1.0, np.nan), (np.nan, np.nan)):
+        y = np.array([0.5, -3.0, 3.0])
+        lb, ub = np.array([lower, -1.0, -1.0]), np.array([upper, 1.0, 1.0])
+        expected = np.minimum(np.maximum(y, lb), ub)
+        slacks_and_clip(y, lb, ub, np.zeros((0, 3)), np.zeros(0), 1e-7, np.empty(6))
+        np.testing.assert_array_equal(y, expected)
     empty = (np.zeros((0, 2)), np.zeros(0))
     assert slacks_and_clip(x, -np.ones(2), np.ones(2), *empty, 1e-7, np.empty(4)) == (np.inf, 0)
     assert np.isnan(x[1])  # not clipped

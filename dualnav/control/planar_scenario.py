@@ -208,9 +208,9 @@ def load_planar_scenario(source: str | Path, text: str | None = None) -> PlanarS
     """Read and validate a planar scenario: a file, a built-in name, or ``text`` if given."""
     if not isinstance(source, (str, os.PathLike)) or not isinstance(text, (str, type(None))):
         raise InvalidParameter(
-            f"load_planar_scenario(source, text=None): source = {describe(source)}, text of "
-            f"type {type(text).__name__}: expected a file path or built-in name, and None or "
-            "the TOML text as a str"
+            f"load_planar_scenario(source, text=None): source = {describe(source, toml=False)}, "
+            f"text of type {type(text).__name__}: expected a file path or built-in name, and "
+            "None or the TOML text as a str"
         )
     if text is None and not Path(source).is_file():
         from dualnav.control.builtin import builtin_names, builtin_text

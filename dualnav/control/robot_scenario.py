@@ -167,9 +167,9 @@ def load_robot_scenario(source: str | Path, text: str | None = None) -> RobotSce
     """
     if not isinstance(source, (str, os.PathLike)) or not isinstance(text, (str, type(None))):
         raise InvalidParameter(
-            f"load_robot_scenario(source, text=None): source = {describe(source)}, text of "
-            f"type {type(text).__name__}: expected a file path or built-in name, and None or "
-            "the TOML text as a str"
+            f"load_robot_scenario(source, text=None): source = {describe(source, toml=False)}, "
+            f"text of type {type(text).__name__}: expected a file path or built-in name, and "
+            "None or the TOML text as a str"
         )
     base = Path(source).parent if Path(source).is_file() else Path(".")
     if text is None and not Path(source).is_file():

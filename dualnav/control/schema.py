@@ -65,9 +65,16 @@ def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
         raise ScenarioError(f"{source}: TOML syntax error: {exc}") from exc
 
 
-def describe(value: Any) -> str:
-    """A short rendering of ``value`` for messages (booleans spelled as TOML does)."""
-    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
+def describe(value: Any, toml: bool = True) -> str:
+    """A short rendering of ``value`` for messages.
+
+    ``toml``: a value read from a scenario file, booleans spelled as TOML writes them
+    (``true``); ``False`` for a value a Python caller passed (``True``).
+    """
+    if toml and isinstance(value, bool):
+        text = "true" if value else "false"
+    else:
+        text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -181,10 +188,10 @@ def sample_count(duration: float, dt: float) -> int:
 def warn_uneven_duration(duration: float, dt: float, stacklevel: int = 3) -> None:
     """Warn when the run cannot end at ``duration``: it is not a multiple of ``dt``."""
     end = sample_count(duration, dt) * dt
-    if duration - end > 1e-9 * max(1.0, duration):
+    if duration - end > 1e-6 * dt:  # a millionth of a step: float32 inputs are not warned
         warnings.warn(
             f"duration = {duration!r} s is not a multiple of dt = {dt!r} s: the run ends "
-            f"at t = {end:.9g} s, the last multiple of dt before it (its final errors are "
+            f"at t = {end:.12g} s, the last multiple of dt before it (its final errors are "
             "taken there); use a duration that is a whole number of steps",
             DualnavWarning,
             stacklevel=stacklevel,
@@ -279,8 +286,8 @@ def check_run_arguments(
         or not (math.isfinite(float(duration)) and 0.0 < float(duration) <= MAX_MAGNITUDE)
     ):
         raise InvalidParameter(
-            f"{call}: duration = {describe(duration)}: expected None (the scenario's) or a "
-            f"finite number > 0 [s]"
+            f"{call}: duration = {describe(duration, toml=False)}: expected None (the "
+            "scenario's) or a finite number > 0 [s]"
         )
     else:
         length = float(duration)

@@ -40,7 +40,7 @@ def checked_configuration(q: Any, model: Any) -> np.ndarray:
         # complex (the imaginary part would be dropped), strings, booleans, masked values
         masked = " (masked)" if isinstance(q, np.ma.MaskedArray) else ""
         raise InvalidParameter(
-            f"q = {describe(q)} of dtype {raw.dtype}{masked}: expected {model.nq} real "
+            f"q = {describe(q, toml=False)} of dtype {raw.dtype}{masked}: expected {model.nq} real "
             "numbers [rad or m]"
         )
     try:

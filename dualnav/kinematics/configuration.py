@@ -212,10 +212,12 @@ class Configuration:
         Up to date, valid until the next update; for compiled per-frame arithmetic. Do not
         write to them.
         """
-        views = self._views.get(frame)
+        views = self._views.get(frame) if type(frame) is str or type(frame) is int else None
         if views is None:
-            row = self.track_frame(frame)
-            views = self._views[frame] = (self._translation_views[row], self._rotation_views[row])
+            row = self.track_frame(frame)  # checks the frame (e.g. refuses 5.0)
+            views = (self._translation_views[row], self._rotation_views[row])
+            if type(frame) is str or type(frame) is int:
+                self._views[frame] = views
         if not self._placements_fresh:
             self.tracked_positions()  # brings the placements up to date
         return views

@@ -280,8 +280,11 @@ def solve_ik(
         x_relaxed, reason_relaxed = entry.backend(solver, solver_options, relaxed=True).solve(
             P, c, G, h, lb, ub, problem.structure
         )
-        if x_relaxed is not None and np.isfinite(x_relaxed).all():
-            nv = configuration.nv
+        nv = configuration.nv
+        if x_relaxed is not None and np.shape(x_relaxed) != c.shape:
+            reason += f"; relaxed problem: {solver} returned a solution of shape "
+            reason += f"{np.shape(x_relaxed)}"
+        elif x_relaxed is not None and np.isfinite(x_relaxed).all():
             x, status = np.array(x_relaxed[:nv], dtype=float), RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
             reason += _relaxed_rows(problem, x, x_relaxed[nv:])

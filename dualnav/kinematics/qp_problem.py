@@ -146,9 +146,11 @@ def slacks_and_clip(
             worst = -out[k]
         if out[k] <= tolerance:
             active += 1
-    for j in range(n):
-        value = x[j] if x[j] > lb[j] else lb[j]  # numpy's maximum / minimum on ties
-        x[j] = value if value < ub[j] else ub[j]
+    for j in range(n):  # np.minimum(np.maximum(x, lb), ub): ties and NaN bounds as numpy
+        value = x[j] if x[j] > lb[j] else lb[j]  # a tie gives the bound, a NaN bound NaN
+        if value == value:
+            value = value if value < ub[j] else ub[j]
+        x[j] = value
     return worst, active
 
 
@@ -291,10 +293,21 @@ class IKProblem:
                     np.asarray(bounds[0], dtype=float),
                     np.asarray(bounds[1], dtype=float),
                 )
-                if lower.shape != (nv,) or upper.shape != (nv,):
+                try:  # a scalar or (1,) bound applies to every joint, as numpy broadcasts it
+                    if lower.shape != (nv,):
+                        lower = np.array(np.broadcast_to(lower, (nv,)))
+                    if upper.shape != (nv,):
+                        upper = np.array(np.broadcast_to(upper, (nv,)))
+                except ValueError:
                     raise InvalidParameter(
                         f"limit {limit.name!r}: velocity bounds of shapes {lower.shape} and "
-                        f"{upper.shape}: expected ({nv},) each"
+                        f"{upper.shape}: expected ({nv},) each (or a scalar)"
+                    ) from None
+                if np.isnan(lower).any() or np.isnan(upper).any():
+                    raise InvalidParameter(
+                        f"limit {limit.name!r}: velocity bounds contain NaN at joints "
+                        f"{np.flatnonzero(np.isnan(lower) | np.isnan(upper)).tolist()}: expected "
+                        "numbers (or -inf / inf for no bound)"
                     )
                 lb = lower if lb is None else np.maximum(lb, lower)
                 ub = upper if ub is None else np.minimum(ub, upper)
@@ -317,7 +330,18 @@ class IKProblem:
         names the slacks ``<= tolerance`` (in :attr:`names` order); ``violation = inf``
         (slacks not computed, nothing active) if ``x`` is not finite.
         """
-        out = np.empty(2 * self.c.size + self.h.size)
+        nv = self.c.size
+        if not (
+            type(x) is np.ndarray
+            and x.dtype == np.float64
+            and x.shape == (nv,)
+            and x.flags.writeable
+        ):  # the compiled loop sizes itself on x and writes to it
+            raise InvalidParameter(
+                f"check_and_clip: x = {type(x).__name__} of shape {np.shape(x)}: expected a "
+                f"writeable float64 array of shape ({nv},)"
+            )
+        out = np.empty(2 * nv + self.h.size)
         violation, count = slacks_and_clip(x, self.lb, self.ub, self.G, self.h, tolerance, out)
         if not count:
             return out, violation, ()

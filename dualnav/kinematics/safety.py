@@ -36,8 +36,6 @@ FloatArray = NDArray[np.float64]
 
 def collect_margins(configuration: Configuration, limits: Sequence[Limit]) -> FloatArray:
     """Every limit's margins at ``configuration``, concatenated, shape ``(p,)``."""
-    if len(limits) == 1:
-        return np.asarray(limits[0].compute_margins(configuration), dtype=float).reshape(-1)
     if not limits:
         return np.zeros(0)
     return np.concatenate([limit.compute_margins(configuration) for limit in limits])

@@ -294,7 +294,8 @@ class NonholonomicNavigation:
 
         One compiled call for a control tick (the same numbers as :meth:`control` and
         :meth:`goal`, agent by agent). An agent that cannot be evaluated keeps its rows as
-        they were and is returned: :meth:`control` on it raises the reason.
+        they were and is returned: :meth:`control` on it raises the reason. The outputs are
+        written agent by agent: they must not share memory with ``poses``.
 
         Args:
             poses: all poses :math:`[x, y, \theta]`, shape ``(N, 3)``.
