@@ -330,5 +330,7 @@ def test_compiled_slacks_and_clip_are_numpys_formulas():
         slacks_and_clip(y, lb, ub, np.zeros((0, 3)), np.zeros(0), 1e-7, np.empty(6))
         np.testing.assert_array_equal(y, expected)
     empty = (np.zeros((0, 2)), np.zeros(0))
-    assert slacks_and_clip(x, -np.ones(2), np.ones(2), *empty, 1e-7, np.empty(4)) == (np.inf, 0)
+    out = np.empty(4)
+    assert slacks_and_clip(x, -np.ones(2), np.ones(2), *empty, 1e-7, out) == (np.inf, 0)
     assert np.isnan(x[1])  # not clipped
+    np.testing.assert_array_equal(out, [1.0, np.nan, 1.0, np.nan])  # the slacks, as numpy's

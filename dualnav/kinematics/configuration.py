@@ -212,11 +212,12 @@ class Configuration:
         Up to date, valid until the next update; for compiled per-frame arithmetic. Do not
         write to them.
         """
-        views = self._views.get(frame) if type(frame) is str or type(frame) is int else None
+        cacheable = type(frame) is str or type(frame) is int  # not 5.0, which == 5
+        views = self._views.get(frame) if cacheable else None
         if views is None:
-            row = self.track_frame(frame)  # checks the frame (e.g. refuses 5.0)
+            row = self.track_frame(frame)  # checks the frame
             views = (self._translation_views[row], self._rotation_views[row])
-            if type(frame) is str or type(frame) is int:
+            if cacheable:
                 self._views[frame] = views
         if not self._placements_fresh:
             self.tracked_positions()  # brings the placements up to date

@@ -188,13 +188,15 @@ def _checked(
     return x, "", active
 
 
-def _relaxed_rows(problem: IKProblem, x: FloatArray, row_slacks: FloatArray, shown: int = 3) -> str:
+def _relaxed_rows(
+    problem: IKProblem, bound_slacks: FloatArray, row_slacks: FloatArray, shown: int = 3
+) -> str:
     """``"; relaxed: <row> (slack s), ...; held by the bounds of: <joint> lower, ..."``.
 
     The soft rows that needed the most slack, and the velocity bounds active in the relaxed
-    solution ``x`` on the joints that move the first of them, those it depends on most
-    first: the joint limits that kept it from being met. Without such a bound, the row
-    conflicts with another row.
+    solution (``bound_slacks``: its ``[x - lb, ub - x]``) on the joints that move the first
+    of them, those it depends on most first: the joint limits that kept it from being met.
+    Without such a bound, the row conflicts with another row.
     """
     soft = np.flatnonzero(~problem.hard_rows)
     order = np.argsort(-row_slacks)[:shown]
@@ -209,7 +211,6 @@ def _relaxed_rows(problem: IKProblem, x: FloatArray, row_slacks: FloatArray, sho
     # active bounds of the joints that move the most relaxed row, the strongest first
     pull = np.abs(problem.G[soft[order[0]]])
     pull = np.concatenate([pull, pull])  # lower bounds, then upper ones, as in names
-    bound_slacks = np.concatenate([x - problem.lb, problem.ub - x])
     active = np.flatnonzero((bound_slacks <= ACTIVE_TOLERANCE) & (pull > 1e-9 * pull.max()))
     active = active[np.argsort(-pull[active], kind="stable")]
     held = [problem.names[i].removeprefix("velocity bound: ") for i in active[:shown]]
@@ -287,8 +288,8 @@ def solve_ik(
         elif x_relaxed is not None and np.isfinite(x_relaxed).all():
             x, status = np.array(x_relaxed[:nv], dtype=float), RELAXED
             max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
-            reason += _relaxed_rows(problem, x, x_relaxed[nv:])
-            active = problem.check_and_clip(x, ACTIVE_TOLERANCE)[2]
+            slacks, _, active = problem.check_and_clip(x, ACTIVE_TOLERANCE)
+            reason += _relaxed_rows(problem, slacks[: 2 * nv], x_relaxed[nv:])
         else:
             reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
     if x is None:

@@ -125,14 +125,10 @@ def slacks_and_clip(
 
     Returns:
         ``(violation, active)``: the largest violation ``max(0, -min(out))`` (NaN slacks
-        are skipped) and the number of active slacks; ``(inf, 0)`` (nothing written) if
-        ``x`` is not finite.
+        are skipped) and the number of active slacks; ``(inf, 0)`` (the slacks written,
+        ``x`` not clipped) if ``x`` is not finite.
     """
     n, m = x.shape[0], h.shape[0]
-    for j in range(n):
-        if not math.isfinite(x[j]):
-            return math.inf, 0
-    worst = 0.0
     for j in range(n):
         out[j], out[n + j] = x[j] - lb[j], ub[j] - x[j]
     for i in range(m):
@@ -140,6 +136,10 @@ def slacks_and_clip(
         for j in range(n):
             row += G[i, j] * x[j]
         out[2 * n + i] = h[i] - row
+    for j in range(n):
+        if not math.isfinite(x[j]):
+            return math.inf, 0
+    worst = 0.0
     active = 0
     for k in range(2 * n + m):
         if -out[k] > worst:
@@ -317,8 +317,11 @@ class IKProblem:
         return lb, ub
 
     def slacks(self, x: FloatArray) -> FloatArray:
-        """``[x - lb, ub - x, h - G x]``: every bound's and row's slack, in :attr:`names` order."""
-        return np.concatenate([x - self.lb, self.ub - x, self.h - self.G @ x])
+        """``[x - lb, ub - x, h - G x]``: every bound's and row's slack, in :attr:`names` order.
+
+        ``x``: shape ``(nv,)`` (not modified: :meth:`check_and_clip` works on a copy).
+        """
+        return self.check_and_clip(np.array(x, dtype=float), -math.inf)[0]
 
     def check_and_clip(
         self, x: FloatArray, tolerance: float
@@ -328,7 +331,7 @@ class IKProblem:
         ``x`` (a float array of shape ``(nv,)`` the caller owns) is clipped to ``[lb, ub]``
         after its slacks are taken. Returns ``(slacks, violation, active)``: ``active``
         names the slacks ``<= tolerance`` (in :attr:`names` order); ``violation = inf``
-        (slacks not computed, nothing active) if ``x`` is not finite.
+        (nothing active, ``x`` not clipped) if ``x`` is not finite.
         """
         nv = self.c.size
         if not (
