@@ -51,6 +51,7 @@ import qpsolvers  # noqa: E402
 from dualnav.control.controller import Controller  # noqa: E402
 from dualnav.control.robot_scenario import load_robot_scenario  # noqa: E402
 from dualnav.kinematics import prepare_ik, safe_step  # noqa: E402
+from dualnav.kinematics.safety import checked_limits  # noqa: E402
 from dualnav.robot_models import load_robot  # noqa: E402
 from dualnav.robot_models.loader import BUNDLED  # noqa: E402
 
@@ -211,7 +212,7 @@ class StageLoop:
         )
         self.q = controller.q0
         # the limits solve_ik's safety step checks: the others are exact inside the bounds
-        self.checked_limits = [limit for limit in controller.limits if not limit.exact_bounds]
+        self.checked_limits = checked_limits(controller.limits)
         self.times: dict[str, list[float]] = {key: [] for key in self.STAGES}
 
     def run(self, ticks: int, timed: bool = True) -> None:

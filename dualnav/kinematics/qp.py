@@ -47,7 +47,7 @@ from dualnav.kinematics.ik_result import OPTIMAL, RELAXED, ZERO, IKInfo, IKResul
 from dualnav.kinematics.limits.limit import Limit
 from dualnav.kinematics.qp_backends import SPARSE_SOLVERS, Backend, make_backend
 from dualnav.kinematics.qp_problem import IKProblem
-from dualnav.kinematics.safety import safe_step
+from dualnav.kinematics.safety import checked_limits, safe_step
 from dualnav.kinematics.tasks.task import Task
 
 FloatArray = NDArray[np.float64]
@@ -84,7 +84,7 @@ class _Cached:
         self.problem = IKProblem(tasks, limits)
         self.backends: dict[Any, Backend] = {}
         # the command is clipped to the bounds: limits exact inside them need no check
-        self.checked_limits = [limit for limit in limits if not limit.exact_bounds]
+        self.checked_limits = checked_limits(limits)
 
     def backend(self, solver: str, options: dict[str, Any], relaxed: bool = False) -> Backend:
         try:

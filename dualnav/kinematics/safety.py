@@ -34,6 +34,16 @@ from dualnav.kinematics.limits.limit import Limit
 FloatArray = NDArray[np.float64]
 
 
+def checked_limits(limits: Sequence[Limit]) -> list[Limit]:
+    """The limits :func:`safe_step` must check after a command clipped to the QP's bounds.
+
+    A limit with ``exact_bounds`` holds exactly for any velocity inside its bounds (the
+    joint limits, see :class:`~dualnav.kinematics.JointLimits`): checking it again is
+    wasted work.
+    """
+    return [limit for limit in limits if not limit.exact_bounds]
+
+
 def collect_margins(configuration: Configuration, limits: Sequence[Limit]) -> FloatArray:
     """Every limit's margins at ``configuration``, concatenated, shape ``(p,)``."""
     if not limits:
