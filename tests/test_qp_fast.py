@@ -67,6 +67,71 @@ def test_tracked_placements_and_frame_jacobians_are_pinocchios(case):
             assert np.array_equal(configuration.frame_jacobian(name), expected)
 
 
+@pytest.mark.parametrize("copied", [False, True], ids=["view", "copy"])
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_placements_are_pinocchios_frame_placements_at_every_update(case, copied, monkeypatch):
+    """Every frame's [R column-major, p], as a view of data.oMf or (other layouts) a copy."""
+    if copied:  # as if Pinocchio's SE3 had another memory layout
+        monkeypatch.setattr("dualnav.kinematics.configuration.placement_view", lambda *a: None)
+    model = case.model
+    data = model.createData()
+    configuration = Configuration(model)
+    placements = configuration.placements()
+    assert placements.shape == (model.nframes, 12) and not placements.flags.writeable
+    view = configuration.data.oMf[model.nframes - 1].translation
+    assert np.shares_memory(placements, view) != copied  # no copy where the layout allows
+    for q in random_configurations(model, 4, seed=3):
+        for update in (configuration.update, configuration.update_placements):
+            update(q)
+            pin.framesForwardKinematics(model, data, q)
+            placements = configuration.placements()
+            for frame in range(model.nframes):
+                expected = data.oMf[frame]
+                assert np.array_equal(placements[frame, :9].reshape(3, 3).T, expected.rotation)
+                assert np.array_equal(placements[frame, 9:], expected.translation)
+
+
+def test_placements_view_keeps_its_data_alive():
+    model = ROBOT_CASES[0].model
+    configuration = Configuration(model, q=random_configurations(model, 1, seed=4)[0])
+    placements = configuration.placements()
+    expected = placements.copy()
+    owner: object = placements  # the view's chain of bases ends at the Pinocchio data
+    while not isinstance(owner, pin.Data):  # arrays' base, a memoryview's obj, ctypes' owner
+        for attribute in ("base", "obj", "owner"):
+            if getattr(owner, attribute, None) is not None:
+                owner = getattr(owner, attribute)
+                break
+        else:
+            raise AssertionError(f"the placements' view does not keep its data: {owner!r}")
+    assert owner is configuration.data
+    del configuration
+    import gc
+
+    gc.collect()
+    Configuration(model)  # new data allocated where the old could have been
+    assert np.array_equal(placements, expected)
+
+
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_fingertip_states_are_the_same_from_copied_placements(case, monkeypatch):
+    """The compiled readers give the same bits whichever way the placements were filled."""
+    model = case.model
+    hands = [hand.frame for hand in case.hands for _ in hand.tips]
+    tips = [tip for hand in case.hands for tip in hand.tips]
+    qs = random_configurations(model, 3, seed=5)
+    results = []
+    for copied in (False, True):
+        if copied:
+            monkeypatch.setattr("dualnav.kinematics.configuration.placement_view", lambda *a: None)
+        configuration, batch = Configuration(model), FingertipSet(hands, tips)
+        for q in qs:
+            configuration.update(q)
+            results.append((batch.positions(configuration).copy(), batch.jacobians(configuration)))
+    for (p_view, j_view), (p_copy, j_copy) in zip(results[:3], results[3:], strict=True):
+        assert np.array_equal(p_view, p_copy) and np.array_equal(j_view, j_copy)
+
+
 def test_frame_views_by_name_index_and_numpy_index_are_pinocchios_at_every_update():
     case = ROBOT_CASES[0]
     model = case.model

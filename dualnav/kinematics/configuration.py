@@ -11,10 +11,15 @@ takes (modelled on pink's ``Configuration``): it owns a copy of the Pinocchio da
 where ``v_F`` is the velocity of the frame origin and ``omega_F`` its angular velocity, both
 expressed in the world frame.
 
-**Tracked frames.** Every frame asked for once (by name, index or :meth:`track_frames`) is
-*tracked*: after each update, the first request reads the positions ``(T, 3)`` and
-rotations ``(T, 3, 3)`` of all tracked frames at once (from views of Pinocchio's frame
-placements, kept from the first request on). Frame Jacobians are computed once per update
+**Frame placements.** After each update, the first request computes every frame's
+placement once (``pin.updateFramePlacements``); :meth:`Configuration.placements` is then
+an ``(nframes, 12)`` array of them, ``[R (column-major), p]`` per frame: a view of
+Pinocchio's own frame placements (no copy) when their memory has that layout (it has, for
+``SE3`` of doubles; checked frame by frame at construction), else a copy refreshed per
+update. Compiled consumers (the fingertips) read any frame from it by index without a
+Python call per frame. Every frame asked for once (by name, index or :meth:`track_frames`)
+is also *tracked*: :meth:`Configuration.tracked_positions` gathers the positions ``(T, 3)``
+of all tracked frames at once. Frame Jacobians are computed once per update
 and frame (``pin.getFrameJacobian``); batched consumers (the fingertips) use the joint
 Jacobians ``J = [J^v_O; J^\omega]`` of ``pin.computeJointJacobians`` directly (world frame,
 ``J^v_O`` the velocity of the point at the world origin), with
@@ -27,6 +32,7 @@ move the frame (what ``pin.getFrameJacobian`` does frame by frame).
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 import math
 from collections.abc import Sequence
@@ -49,6 +55,39 @@ SKEW_BASIS[1, 2] = SKEW_BASIS[2, 3] = SKEW_BASIS[0, 7] = 1.0
 
 #: Versions are unique over all configurations: a version names one state of one of them.
 _VERSIONS = itertools.count(1)
+#: Bytes of one ``pin.SE3``: a 3x3 rotation (column-major) then a translation, in doubles.
+_SE3_BYTES = 12 * 8
+
+
+def placement_view(data: pin.Data, nframes: int) -> FloatArray | None:
+    """A read-only ``(nframes, 12)`` view of ``data.oMf``, or ``None`` if its layout differs.
+
+    Row ``f`` is ``[R (column-major, 9), p (3)]`` of frame ``f``. The view is taken only
+    after checking, frame by frame, that Pinocchio's placements are contiguous ``SE3`` of
+    that layout; it keeps ``data`` alive and stays valid as long as ``data.oMf`` is not
+    resized (Pinocchio's algorithms never resize it).
+    """
+    if nframes == 0:
+        return None
+    base = data.oMf[0].rotation.ctypes.data
+    for frame in range(nframes):
+        placement = data.oMf[frame]
+        rotation, translation = placement.rotation, placement.translation
+        start = base + frame * _SE3_BYTES
+        if not (
+            rotation.dtype == np.float64
+            and translation.dtype == np.float64
+            and rotation.ctypes.data == start
+            and rotation.strides == (8, 24)
+            and translation.ctypes.data == start + 72
+            and translation.strides == (8,)
+        ):
+            return None
+    buffer = (ctypes.c_double * (12 * nframes)).from_address(base)
+    buffer.owner = data  # type: ignore[attr-defined]  # the view's base keeps data alive
+    view = np.frombuffer(memoryview(buffer), dtype=np.float64).reshape(nframes, 12)
+    view.flags.writeable = False
+    return view
 
 
 class Configuration:
@@ -80,7 +119,8 @@ class Configuration:
         self._translation_views: list[FloatArray] = []
         self._rotation_views: list[FloatArray] = []
         self._views: dict[Frame, tuple[FloatArray, FloatArray]] = {}  # frame_views, by frame
-        self._positions = np.zeros((0, 3))
+        self._tracked_ids = np.zeros(0, dtype=np.intp)
+        self._positions: FloatArray | None = None
         self._frame_jacobians: dict[int, FloatArray] = {}
         self._joint_jacobians: FloatArray | None = None
         self._supports: dict[int, FloatArray] = {}
@@ -88,6 +128,14 @@ class Configuration:
         self._q = np.empty(model.nq)
         self._scratch: Configuration | None = None
         self._velocity_names: tuple[str, ...] | None = None
+        view = placement_view(self.data, model.nframes)
+        # without a view of Pinocchio's placements, a copy refreshed from per-frame views
+        self._placement_copy: FloatArray | None = None
+        if view is None:
+            self._placement_copy = np.zeros((model.nframes, 12))
+            view = self._placement_copy.view()
+            view.flags.writeable = False
+        self._placements = view
         self.update(pin.neutral(model) if q is None else q)
 
     @property
@@ -187,23 +235,45 @@ class Configuration:
             frame_id = self.get_frame_id(frame_id)  # checks an integer's range
             row = self._rows[frame_id] = len(self._tracked)
             self._tracked.append(frame_id)
+            self._tracked_ids = np.array(self._tracked, dtype=np.intp)
             placement = self.data.oMf[frame_id]  # a reference: its arrays are views
             self._translation_views.append(placement.translation)
             self._rotation_views.append(placement.rotation)
-            self._placements_fresh = False
+            self._positions = None
         return row
+
+    def placements(self) -> FloatArray:
+        """Every frame's placement in the world frame, ``(nframes, 12)``, read-only.
+
+        Row ``f`` is ``[R (column-major, 9), p (3)]`` of frame ``f`` (``R[r, c]`` at
+        ``3 c + r``) [m]; up to date. Overwritten in place at the next update (a view of
+        Pinocchio's data, see the module docstring): for compiled readers within a tick,
+        do not keep it.
+        """
+        if not self._placements_fresh:
+            self._refresh_placements()
+        return self._placements
+
+    def _refresh_placements(self) -> None:
+        pin.updateFramePlacements(self.model, self.data)
+        placements = self._placement_copy
+        if placements is not None:  # Pinocchio's layout is not ours: copy frame by frame
+            for frame, placement in enumerate(self.data.oMf):
+                placements[frame, :9] = placement.rotation.ravel(order="F")
+                placements[frame, 9:] = placement.translation
+        self._positions = None
+        self._placements_fresh = True
 
     def tracked_positions(self) -> FloatArray:
         """Positions of the tracked frames in the world frame [m], ``(T, 3)``.
 
         Read-only, replaced (not overwritten) at the next update.
         """
-        if not self._placements_fresh:
-            pin.updateFramePlacements(self.model, self.data)
-            positions = np.array(self._translation_views).reshape(-1, 3)
+        placements = self.placements()
+        if self._positions is None:
+            positions = placements[self._tracked_ids, 9:]
             positions.flags.writeable = False
             self._positions = positions
-            self._placements_fresh = True
         return self._positions
 
     def frame_views(self, frame: Frame) -> tuple[FloatArray, FloatArray]:
@@ -220,7 +290,7 @@ class Configuration:
             if cacheable:
                 self._views[frame] = views
         if not self._placements_fresh:
-            self.tracked_positions()  # brings the placements up to date
+            self._refresh_placements()
         return views
 
     def tracked_rotations(self, rows: Sequence[int] | IndexArray) -> FloatArray:
@@ -229,7 +299,7 @@ class Configuration:
         Gathered for these rows only (most tracked frames are points whose rotation nobody
         reads); a new array.
         """
-        self.tracked_positions()  # brings the placements up to date
+        self.placements()  # brings the placements up to date
         views = self._rotation_views
         return np.array([views[row] for row in rows]).reshape(-1, 3, 3)
 
@@ -273,8 +343,7 @@ class Configuration:
         frame_id = self.get_frame_id(frame)
         jacobian = self._frame_jacobians.get(frame_id)
         if jacobian is None:
-            self.track_frame(frame_id)
-            self.tracked_positions()  # the placement the Jacobian is taken at
+            self.placements()  # the placement the Jacobian is taken at
             self._joints_ready()
             jacobian = pin.getFrameJacobian(
                 self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

@@ -12,9 +12,9 @@ assumes. For planar fingers (§B) the state is the pair of finger-plane coordina
 
 :class:`FingertipSet` evaluates many fingertips at once, each in its own basis ``B`` (rows
 ``f_x, f_y, f_n`` of a finger plane, or the identity for the hand frame): positions
-``B\,r_H`` and Jacobians ``B\,\dot r_H/\dot q`` as batched array operations over the tracked
-frames of the :class:`~dualnav.kinematics.Configuration`, computed once per update (the
-Jacobians in one compiled loop, :func:`relative_jacobians`).
+``B\,r_H`` and Jacobians ``B\,\dot r_H/\dot q``, each in one compiled loop
+(:func:`relative_states`, :func:`relative_jacobians`) over the frame placements of the
+:class:`~dualnav.kinematics.Configuration`, computed once per update.
 """
 
 from __future__ import annotations
@@ -54,11 +54,9 @@ def finger_plane_basis(plane_x: FloatArray, plane_y: FloatArray) -> FloatArray:
 
 @njit(cache=True)
 def relative_states(
-    positions: FloatArray,
-    rotations: FloatArray,
+    placements: FloatArray,
     tips: NDArray[np.int64],
     hands: NDArray[np.int64],
-    hand_of_tip: NDArray[np.int64],
     bases: FloatArray,
     local: FloatArray,
     to_local: FloatArray,
@@ -67,27 +65,24 @@ def relative_states(
     r"""``B R_H^T (p_j - p_H)``, ``B R_H^T`` and ``p_j - p_H`` of every fingertip, in place.
 
     Args:
-        positions: the tracked frames' world positions [m], ``(T, 3)``.
-        rotations: the distinct hands' rotations to the world, ``(H, 3, 3)``.
-        tips: each fingertip's row in ``positions``, ``(N,)``.
-        hands: each fingertip's hand's row in ``positions``, ``(N,)``.
-        hand_of_tip: each fingertip's hand in ``rotations``, ``(N,)``.
+        placements: every frame's ``[R (column-major), p]``, ``(nframes, 12)``
+            (:meth:`~dualnav.kinematics.Configuration.placements`).
+        tips: each fingertip's frame index, ``(N,)``.
+        hands: each fingertip's hand frame index, ``(N,)``.
         bases: each fingertip's basis ``B``, ``(N, 3, 3)``.
         local: output, ``(N, 3)`` [m].
         to_local: output, ``(N, 3, 3)``.
         offsets: output, ``(N, 3)`` [m], in the world frame.
     """
     for i in range(tips.shape[0]):
-        rotation = rotations[hand_of_tip[i]]
+        tip, hand = placements[tips[i]], placements[hands[i]]
         for c in range(3):
-            offsets[i, c] = positions[tips[i], c] - positions[hands[i], c]
+            offsets[i, c] = tip[9 + c] - hand[9 + c]
         for r in range(3):
-            for c in range(3):  # (B R^T)[r, c] = sum_k B[r, k] R[c, k]
+            for c in range(3):  # (B R^T)[r, c] = sum_k B[r, k] R[c, k], R[c, k] at 3 k + c
                 to_local[i, r, c] = (
-                    bases[i, r, 0] * rotation[c, 0]
-                    + bases[i, r, 1] * rotation[c, 1]
-                    + bases[i, r, 2] * rotation[c, 2]
-                )
+                    bases[i, r, 0] * hand[c] + bases[i, r, 1] * hand[3 + c]
+                ) + bases[i, r, 2] * hand[6 + c]
         for r in range(3):
             local[i, r] = (
                 to_local[i, r, 0] * offsets[i, 0]
@@ -99,7 +94,8 @@ def relative_states(
 @njit(cache=True)
 def relative_jacobians(
     joint: FloatArray,
-    positions: FloatArray,
+    placements: FloatArray,
+    tips: NDArray[np.int64],
     to_local: FloatArray,
     mask: FloatArray,
     out: FloatArray,
@@ -108,14 +104,17 @@ def relative_jacobians(
 
     Args:
         joint: the joint Jacobians ``[J^v_O; J^\omega]`` in the world frame, ``(6, nv)``.
-        positions: the fingertips' world positions ``p_j`` [m], ``(N, 3)``.
+        placements: every frame's ``[R (column-major), p]``, ``(nframes, 12)``: the
+            fingertips' world positions ``p_j`` [m] are read from it.
+        tips: each fingertip's frame index, ``(N,)``.
         to_local: ``B R_H^T`` of each fingertip, ``(N, 3, 3)``.
         mask: ``S_j - S_H``, 1 on the joints between the hand and the fingertip, ``(N, nv)``.
         out: output, ``(N, 3, nv)``.
     """
     n, nv = mask.shape
     for i in range(n):
-        px, py, pz = positions[i, 0], positions[i, 1], positions[i, 2]
+        tip = tips[i]
+        px, py, pz = placements[tip, 9], placements[tip, 10], placements[tip, 11]
         a, b = to_local[i, 0], to_local[i, 1]
         c = to_local[i, 2]
         for j in range(nv):
@@ -133,7 +132,7 @@ def relative_jacobians(
 
 
 class _Binding:
-    """Where a fingertip set's frames are in one configuration, and which joints move them."""
+    """A fingertip set's frame indices in one configuration, and the joints that move them."""
 
     def __init__(
         self,
@@ -142,9 +141,8 @@ class _Binding:
         tip_frames: Sequence[Frame],
     ) -> None:
         self.configuration = configuration
-        self.hands = configuration.track_frames(hand_frames)
-        self.tips = configuration.track_frames(tip_frames)
-        self.distinct_hands, self.hand_of_tip = np.unique(self.hands, return_inverse=True)
+        self.hands = np.array([configuration.get_frame_id(f) for f in hand_frames], dtype=np.int64)
+        self.tips = np.array([configuration.get_frame_id(f) for f in tip_frames], dtype=np.int64)
         # S_j - S_H: the joints between each hand and its fingertip, (N, nv)
         self.mask = np.array(
             [
@@ -218,7 +216,7 @@ class FingertipSet:
         return len(self.tip_frames)
 
     def _bind(self, configuration: Configuration) -> _Binding:
-        """The fingertips' rows in ``configuration``'s tracked arrays (looked up once)."""
+        """The fingertips' frame indices in ``configuration`` (looked up once)."""
         binding = self._bindings.get(id(configuration))
         if binding is None or binding.configuration is not configuration:
             if len(self._bindings) >= 8:  # a few configurations at a time (tick + safety)
@@ -240,13 +238,7 @@ class FingertipSet:
             count = len(self.tip_frames)
             state = (np.empty((count, 3)), np.empty((count, 3, 3)), np.empty((count, 3)))
             relative_states(
-                configuration.tracked_positions(),
-                configuration.tracked_rotations(binding.distinct_hands),  # each hand once
-                binding.tips,
-                binding.hands,
-                binding.hand_of_tip,
-                self.bases,
-                *state,
+                configuration.placements(), binding.tips, binding.hands, self.bases, *state
             )
             self._states.put(configuration, state)
         return state  # type: ignore[return-value]
@@ -269,9 +261,10 @@ class FingertipSet:
             binding = self._bind(configuration)
             _, to_local, _ = self.states(configuration)
             joint = configuration.joint_jacobians()
-            positions = configuration.tracked_positions()[binding.tips]
             jacobian = np.empty((len(self.tip_frames), 3, joint.shape[1]))
-            relative_jacobians(joint, positions, to_local, binding.mask, jacobian)
+            relative_jacobians(
+                joint, configuration.placements(), binding.tips, to_local, binding.mask, jacobian
+            )
             self._jacobians.put(configuration, jacobian)
         return jacobian  # type: ignore[return-value]
 
