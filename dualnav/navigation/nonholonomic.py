@@ -20,8 +20,9 @@ with :math:`\|p\|_\lambda^2 = x^2+y^2+\lambda\langle\theta\rangle^2`. ``p_di`` i
 for a follower, :math:`p_{df}(p_l)=M p_l+b` (:class:`Formation`). The value and gradient come
 from the log-domain form of §0; law (7) and its singular-point rules are in
 :meth:`NonholonomicNavigation.control`. The arithmetic is compiled in
-:mod:`dualnav.navigation.nonholonomic_kernel`, its only implementation; this module keeps the
-checks, the names and the messages.
+:mod:`dualnav.navigation.nonholonomic_kernel` (:math:`\phi_i`) and
+:mod:`dualnav.navigation.nonholonomic_law_kernel` (law (7)), its only implementation; this
+module keeps the checks, the names and the messages.
 
 Decentralized: agent ``i`` reads its own pose, the other agents' positions, its leader's pose
 (a follower, to form its goal) and its followers' poses (the :math:`K_c` terms).
@@ -37,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
-from dualnav.navigation import nonholonomic_kernel
+from dualnav.navigation import nonholonomic_kernel, nonholonomic_law_kernel, nonholonomic_layout
 from dualnav.navigation.core import NavigationValue
 from dualnav.navigation.formation import Formation, check_formation_chains
 from dualnav.navigation.nonholonomic_params import (
@@ -146,7 +147,7 @@ class NonholonomicNavigation:
         self.kernel_args = self._kernel_args(goals_checked)
 
     def _kernel_args(self, goals: list[tuple[float, float, float] | None]) -> FloatArray:
-        """The law's data for :mod:`~dualnav.navigation.nonholonomic_kernel` (its layout).
+        """The law's data, laid out by :mod:`~dualnav.navigation.nonholonomic_layout`.
 
         Args:
             goals: per agent its checked static goal, or None for a follower.
@@ -154,7 +155,7 @@ class NonholonomicNavigation:
         p, radii = self.params, self._radii
         scalars = (p.k, p.h, p.lam, p.Ku, p.Komega, p.Kz, p.Kc, p.eps_nh, float(p.diff_c_through_q))
         forms = self._formations
-        return nonholonomic_kernel.law_data(
+        return nonholonomic_layout.law_data(
             scalars,
             goals,
             [-1 if form is None else form.leader for form in forms],
@@ -177,7 +178,7 @@ class NonholonomicNavigation:
         """Agent names, in index order."""
         return self._names
 
-    # -- public evaluation (the arithmetic is nonholonomic_kernel's) ---------------------------
+    # -- public evaluation (the arithmetic is the kernels') -------------------------------------
 
     def goal(self, i: int, poses: ArrayLike) -> FloatArray:
         r"""Goal :math:`p_{di}` [m, m, rad] of agent ``i``: static, or :math:`M p_l + b` (§A.3).
@@ -193,7 +194,7 @@ class NonholonomicNavigation:
         out = np.empty(3)
         bad = nonholonomic_kernel.goal(i, array, self.kernel_args, out)
         if bad >= 0:
-            self._raise(nonholonomic_kernel.POSE, bad, -1, 0.0, array)
+            self._raise(nonholonomic_layout.POSE, bad, -1, 0.0, array)
         return out
 
     def goal_term(self, i: int, poses: ArrayLike) -> tuple[float, FloatArray]:
@@ -206,7 +207,7 @@ class NonholonomicNavigation:
         i, array = self._index(i), self._poses(poses)
         grad = np.empty(3)
         status, agent, gamma = nonholonomic_kernel.goal_term(i, array, self.kernel_args, grad)
-        if status != nonholonomic_kernel.OK:
+        if status != nonholonomic_layout.OK:
             self._raise(status, agent, -1, gamma, array)
         return gamma, grad
 
@@ -220,7 +221,7 @@ class NonholonomicNavigation:
         values = np.empty(len(names))
         bad = nonholonomic_kernel.factors(i, array, self.kernel_args, values)
         if bad >= 0:
-            self._raise(nonholonomic_kernel.POSE, bad, -1, 0.0, array)
+            self._raise(nonholonomic_layout.POSE, bad, -1, 0.0, array)
         return list(zip(names, values.tolist(), strict=True))
 
     def evaluate(self, i: int, poses: ArrayLike) -> NavigationValue:
@@ -238,7 +239,7 @@ class NonholonomicNavigation:
         status, agent, factor, value, phi, log_b = nonholonomic_kernel.evaluate(
             i, array, self.kernel_args, grad
         )
-        if status != nonholonomic_kernel.OK:
+        if status != nonholonomic_layout.OK:
             self._raise(status, agent, factor, value, array)
         if not (math.isfinite(grad[0]) and math.isfinite(grad[1]) and math.isfinite(grad[2])):
             self._raise_overflow(i, array, f"grad phi = {grad.tolist()}")
@@ -266,9 +267,9 @@ class NonholonomicNavigation:
         i, array = self._index(i), self._poses(poses)
         grad = _empty(3)
         status, agent, factor, value, u, omega, phi, s_val, delta, theta_nh, track = (
-            nonholonomic_kernel.control(i, array, self.kernel_args, grad)
+            nonholonomic_law_kernel.control(i, array, self.kernel_args, grad)
         )
-        if status != nonholonomic_kernel.OK:
+        if status != nonholonomic_layout.OK:
             self._raise(status, agent, factor, value, array)
         if not (math.isfinite(u) and math.isfinite(omega)):
             self._raise_overflow(i, array, f"u = {u}, omega = {omega}")
@@ -279,8 +280,10 @@ class NonholonomicNavigation:
         """Law (7) for every agent: rows ``[u_i [m/s], omega_i [rad/s]]``, shape ``(N, 2)``."""
         array = self._poses(poses)
         out = np.empty((len(self._names), 2))
-        status, agent, factor, value = nonholonomic_kernel.controls(array, self.kernel_args, out)
-        if status != nonholonomic_kernel.OK:
+        status, agent, factor, value = nonholonomic_law_kernel.controls(
+            array, self.kernel_args, out
+        )
+        if status != nonholonomic_layout.OK:
             self._raise(status, agent, factor, value, array)
         if not np.isfinite(out).all():
             bad = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
@@ -327,9 +330,11 @@ class NonholonomicNavigation:
                     f"writeable float64 array of shape {shape}"
                 )
         status = self._status
-        bad = nonholonomic_kernel.commands(array, self.kernel_args, controls, phi, goals, status)
+        bad = nonholonomic_law_kernel.commands(
+            array, self.kernel_args, controls, phi, goals, status
+        )
         if bad >= 0:
-            self._raise(nonholonomic_kernel.POSE, bad, -1, 0.0, array)
+            self._raise(nonholonomic_layout.POSE, bad, -1, 0.0, array)
         if not status.any():
             return []
         return np.flatnonzero(status).tolist()
@@ -372,7 +377,7 @@ class NonholonomicNavigation:
         )
 
     def _raise(self, status: int, agent: int, factor: int, value: float, poses: FloatArray) -> None:
-        r"""Raise what a :mod:`~dualnav.navigation.nonholonomic_kernel` function reported.
+        r"""Raise what a compiled function (``nonholonomic_kernel``, ``_law_kernel``) reported.
 
         Args:
             status: its status (``POSE``, ``GOAL`` or ``FACTOR``).
@@ -386,11 +391,11 @@ class NonholonomicNavigation:
             ConstraintViolation: a factor is <= 0, named, with its value.
         """
         name, row = self._names[agent], poses[agent].tolist()
-        if status == nonholonomic_kernel.POSE:
+        if status == nonholonomic_layout.POSE:
             raise InvalidParameter(
                 f"pose of agent '{name}' = {row}: expected 3 finite numbers [x, y, theta]"
             )
-        if status == nonholonomic_kernel.GOAL:
+        if status == nonholonomic_layout.GOAL:
             raise InvalidParameter(
                 f"agent '{name}': goal term gamma = {value!r} at pose {row} "
                 "overflowed: expected a pose at a finite, representable distance from its goal"

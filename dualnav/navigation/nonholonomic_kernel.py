@@ -1,27 +1,21 @@
-r"""Law (7)'s navigation functions, compiled: the one implementation of the §A hot path.
+r"""Law (7)'s navigation functions, compiled: the goal, the factors and phi of the §A hot path.
 
 :class:`~dualnav.navigation.nonholonomic.NonholonomicNavigation` keeps the checks, the
 names and the messages; the arithmetic is here, compiled with numba (``nopython``, no
 ``fastmath``: the operations are evaluated in the order written, the order of the former
 Python code, so the results are the same bit for bit): the goal
 :math:`p_{di}` and :math:`p_{df}(p_l) = M p_l + b` (§A.3), :math:`\gamma_i` and its gradient
-(§A.2, §A.3), the factors of :math:`H_{nh,i}G_i` (§A.4, §A.5), :math:`\phi_i` by the §0
-log-domain formula (§A.6) and law (7) with its singular-point rules (§A.7, §A.8).
+(§A.2, §A.3), the factors of :math:`H_{nh,i}G_i` (§A.4, §A.5) and :math:`\phi_i` by the §0
+log-domain formula (§A.6). Law (7) with its singular-point rules (§A.7, §A.8) is
+:mod:`~dualnav.navigation.nonholonomic_law_kernel`, built on :func:`_phi`; the law's data
+both read is laid out by :mod:`~dualnav.navigation.nonholonomic_layout`.
 
 A violated factor, a non-finite pose or an overflowed :math:`\gamma_i` is not raised here
 (the compiled code has no message to build): the functions return a status (``POSE``,
-``GOAL``, ``FACTOR``), the agent, the factor's index and the offending value, and the law's
-Python side raises. :math:`\ln B` is summed by
+``GOAL``, ``FACTOR``, defined with the layout), the agent, the factor's index and the
+offending value, and the law's Python side raises. :math:`\ln B` is summed by
 :func:`~dualnav.navigation.kernel_math.exact_sum` (``math.fsum``'s algorithm, which numba
 lacks), so it is correctly rounded as before.
-
-The law's data is one flat float array (:func:`law_data`; one array argument keeps the
-call from Python cheap): a header (``N``, the number of obstacles, then ``k``, ``h``,
-:math:`\lambda`, :math:`K_u`, :math:`K_\omega`, :math:`K_z`, :math:`K_c`,
-:math:`\varepsilon_{nh}`, ``diff_c_through_q`` as 0/1), one block of ``16 + N + N_obs``
-numbers per agent (its static goal, its leader or -1, :math:`M` row by row and :math:`b`,
-:math:`(r_i+r_j)^2` for every ``j``, :math:`(r_o+r_i)^2` for every obstacle), then the
-obstacles' centres.
 """
 
 from __future__ import annotations
@@ -32,82 +26,33 @@ import numpy as np
 from numba import njit
 
 from dualnav.navigation.kernel_math import exact_sum, wrap_angle
+from dualnav.navigation.nonholonomic_layout import (
+    _AFFINE,
+    _DIFF,
+    _EPS,
+    _GOAL,
+    _H,
+    _K,
+    _KC,
+    _LAM,
+    _LEADER,
+    _N,
+    _N_OBS,
+    _PAIRS,
+    FACTOR,
+    GOAL,
+    OK,
+    POSE,
+    _block,
+)
 
 __all__ = [
-    "FACTOR",
-    "GOAL",
-    "OK",
-    "POSE",
-    "commands",
-    "control",
-    "controls",
     "evaluate",
     "factors",
     "formation_goal",
     "goal",
     "goal_term",
-    "law_data",
 ]
-
-#: Statuses: evaluated; a pose is not finite; :math:`\gamma_i` is not finite (overflow);
-#: a factor of :math:`B` is ``<= 0`` (or NaN).
-OK, POSE, GOAL, FACTOR = 0, 1, 2, 3
-
-# header of the law's data
-_N, _N_OBS, _K, _H, _LAM, _KU, _KOMEGA, _KZ, _KC, _EPS, _DIFF = range(11)
-_HEADER = 11
-# offsets in an agent's block: static goal (3), leader, M row by row (9) then b (3), the
-# agent-pair (r_i + r_j)^2 (N), the obstacle (r_o + r_i)^2 (N_obs)
-_GOAL, _LEADER, _AFFINE, _PAIRS = 0, 3, 4, 16
-
-
-def law_data(
-    scalars: tuple[float, ...],
-    goals: list[tuple[float, float, float] | None],
-    leaders: list[int],
-    affine: list[list[float] | None],
-    pair_rr: list[list[float]],
-    centres: list[tuple[float, float]],
-    obstacle_rr: list[list[float]],
-) -> np.ndarray:
-    r"""The law's data in the layout the kernels read (module docstring).
-
-    Writeable, though the kernels only read it: numba's dispatcher types a read-only array
-    on its slow path (about 0.25 us more per call).
-
-    Args:
-        scalars: ``(k, h, lam, Ku, Komega, Kz, Kc, eps_nh, diff_c_through_q)``.
-        goals: per agent its static goal :math:`p_{di}` or None (a follower).
-        leaders: per agent its leader's index, -1 for a static goal.
-        affine: per agent :math:`M` row by row then :math:`b` (12 numbers, §A.3), or None.
-        pair_rr: per agent :math:`(r_i+r_j)^2` for every ``j`` (the ``j = i`` entry unused).
-        centres: the obstacles' centres [m].
-        obstacle_rr: per agent :math:`(r_o+r_i)^2` for every obstacle.
-    """
-    n, n_obs = len(goals), len(centres)
-    width = _PAIRS + n + n_obs
-    data = np.zeros(_HEADER + n * width + 2 * n_obs)
-    data[_N], data[_N_OBS] = n, n_obs
-    data[_K : _DIFF + 1] = scalars
-    for i in range(n):
-        base = _HEADER + i * width
-        goal_i, affine_i = goals[i], affine[i]
-        if goal_i is not None:
-            data[base + _GOAL : base + _LEADER] = goal_i
-        data[base + _LEADER] = leaders[i]
-        if affine_i is not None:
-            data[base + _AFFINE : base + _PAIRS] = affine_i
-        data[base + _PAIRS : base + _PAIRS + n] = pair_rr[i]
-        data[base + _PAIRS + n : base + width] = obstacle_rr[i]
-    data[_HEADER + n * width :] = [c for centre in centres for c in centre]
-    return data
-
-
-@njit(cache=True)
-def _block(law: np.ndarray, i: int) -> int:
-    """Index of agent ``i``'s block in the law's data."""
-    n = int(law[_N])
-    return _HEADER + i * (_PAIRS + n + int(law[_N_OBS]))
 
 
 @njit(cache=True)
@@ -170,7 +115,7 @@ def _goal_parts(
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         grad: output, :math:`\nabla\gamma_i`.
 
     Returns:
@@ -218,7 +163,7 @@ def _factor_parts(
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         goal_x: :math:`x_{di}` [m].
         goal_y: :math:`y_{di}` [m].
         goal_theta: :math:`\theta_{di}` [rad].
@@ -270,7 +215,7 @@ def _phi(i: int, poses: np.ndarray, law: np.ndarray, grad: np.ndarray) -> tuple:
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         grad: output, :math:`\nabla\phi_i`, shape ``(3,)``.
 
     Returns:
@@ -318,143 +263,13 @@ def _phi(i: int, poses: np.ndarray, law: np.ndarray, grad: np.ndarray) -> tuple:
 
 
 @njit(cache=True)
-def _law(i: int, poses: np.ndarray, law: np.ndarray, grad: np.ndarray) -> tuple:
-    """Law (7) for agent ``i`` (§A.7, §A.8); :func:`control` without the pose check."""
-    k_omega = law[_KOMEGA]
-    status, factor, value, phi, _, ex, ey, eta = _phi(i, poses, law, grad)
-    if status != OK:
-        return status, factor, value, 0.0, 0.0, phi, 0.0, 0.0, 0.0, False
-    gx, gy, gth = grad[0], grad[1], grad[2]
-    theta = poses[i, 2]
-    s_val = gx * math.cos(theta) + gy * math.sin(theta)
-    z_val = law[_KU] * (gx * gx + gy * gy) + law[_KZ] * (ex * ex + ey * ey)
-    u = -z_val if s_val >= 0.0 else z_val
-    if gx == 0.0 and gy == 0.0:
-        theta_nh = theta  # §A.8: undefined, keep the heading
-    else:
-        sign = 1.0 if eta >= 0.0 else -1.0
-        theta_nh = math.atan2(sign * gy, sign * gx)
-    err = wrap_angle(theta_nh - theta)
-    delta = k_omega * gth * err - abs(s_val) * z_val
-    if delta < 0.0:
-        return OK, -1, 0.0, u, k_omega * err, phi, s_val, delta, theta_nh, True
-    return OK, -1, 0.0, u, -k_omega * gth, phi, s_val, delta, theta_nh, False
-
-
-@njit(cache=True)
-def control(i: int, poses: np.ndarray, law: np.ndarray, grad: np.ndarray) -> tuple:
-    r"""Law (7) for agent ``i`` (EQUATIONS.md §A.7, singular points §A.8).
-
-    .. math::
-
-        S_i=\phi_x\cos\theta_i+\phi_y\sin\theta_i,\quad
-        Z_i=K_u(\phi_x^2+\phi_y^2)+K_z\|q_i-q_{di}\|^2,\quad
-        u_i=-\operatorname{sgn}(S_i)Z_i,
-
-        \theta_{nh}=\operatorname{atan2}(s\phi_y, s\phi_x),\ s=\operatorname{sgn}(\eta_i),\quad
-        \omega_i=\begin{cases}K_\omega\langle\theta_{nh}-\theta_i\rangle & \Delta_i<0\\
-        -K_\omega\phi_\theta & \Delta_i\ge0\end{cases}
-
-    with :math:`\Delta_i=K_\omega\phi_\theta\langle\theta_{nh}-\theta_i\rangle-|S_i|Z_i`,
-    :math:`\operatorname{sgn}(0)=+1` and :math:`\theta_{nh}:=\theta_i` where
-    :math:`\nabla_q\phi_i=0`.
-
-    Args:
-        i: the agent.
-        poses: every agent's pose :math:`[x, y, \theta]`, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
-        grad: output, :math:`\nabla\phi_i`, shape ``(3,)``.
-
-    Returns:
-        ``(status, agent, factor, value, u, omega, phi, S, Delta, theta_nh, track)``:
-        ``status`` ``OK``, ``POSE`` (``agent``'s pose is not finite), ``GOAL`` or
-        ``FACTOR`` (as :func:`evaluate`, for ``agent = i``); ``track`` is the branch
-        :math:`\Delta_i < 0`. The law's outputs are meaningful only for ``OK``.
-    """
-    bad = _bad_pose(poses)
-    if bad >= 0:
-        return POSE, bad, -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
-    status, factor, value, u, omega, phi, s_val, delta, theta_nh, track = _law(i, poses, law, grad)
-    agent = -1 if status == OK else i
-    return status, agent, factor, value, u, omega, phi, s_val, delta, theta_nh, track
-
-
-@njit(cache=True)
-def controls(poses: np.ndarray, law: np.ndarray, out: np.ndarray) -> tuple:
-    """Law (7) for every agent in index order: rows ``[u_i, omega_i]`` written to ``out``.
-
-    Args:
-        poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
-        out: output, shape ``(N, 2)``.
-
-    Returns:
-        ``(status, agent, factor, value)`` of the first agent that failed (as
-        :func:`control`), or ``(OK, -1, -1, 0.0)``.
-    """
-    bad = _bad_pose(poses)
-    if bad >= 0:
-        return POSE, bad, -1, 0.0
-    grad = np.empty(3)
-    for i in range(poses.shape[0]):
-        status, factor, value, u, omega, _, _, _, _, _ = _law(i, poses, law, grad)
-        if status != OK:
-            return status, i, factor, value
-        out[i, 0], out[i, 1] = u, omega
-    return OK, -1, -1, 0.0
-
-
-@njit(cache=True)
-def commands(
-    poses: np.ndarray,
-    law: np.ndarray,
-    out: np.ndarray,
-    phi: np.ndarray,
-    goals: np.ndarray,
-    status: np.ndarray,
-) -> int:
-    r"""Law (7), :math:`\phi_i` and the goal of every agent, each agent on its own (§A.7).
-
-    What a control tick needs of the law in one call: an agent that cannot be evaluated
-    (a factor ``<= 0``, an overflowed :math:`\gamma_i`, outputs beyond float range) gets
-    its status and leaves its rows untouched; the others are evaluated as by
-    :func:`control`.
-
-    Args:
-        poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
-        out: output, rows ``[u_i, omega_i]``, shape ``(N, 2)``.
-        phi: output, :math:`\phi_i`, shape ``(N,)``.
-        goals: output, :math:`p_{di}`, shape ``(N, 3)``.
-        status: output, each agent's status (``OK``, ``GOAL``, ``FACTOR``, or ``POSE`` for
-            non-finite outputs), shape ``(N,)``.
-
-    Returns:
-        The first agent whose pose is not finite (nothing written), or -1.
-    """
-    bad = _bad_pose(poses)
-    if bad >= 0:
-        return bad
-    grad = np.empty(3)
-    for i in range(poses.shape[0]):
-        result, _, _, u, omega, value, _, _, _, _ = _law(i, poses, law, grad)
-        if result == OK and not (math.isfinite(u) and math.isfinite(omega)):
-            result = POSE
-        status[i] = result
-        if result == OK:
-            out[i, 0], out[i, 1], phi[i] = u, omega, value
-            goals[i, 0], goals[i, 1], goals[i, 2] = _goal_of(i, poses, law)
-    return -1
-
-
-@njit(cache=True)
 def evaluate(i: int, poses: np.ndarray, law: np.ndarray, grad: np.ndarray) -> tuple:
     r""":math:`\phi_i` and :math:`\nabla\phi_i` wrt :math:`(x_i, y_i, \theta_i)` (§A.6, §0).
 
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         grad: output, :math:`\nabla\phi_i`, shape ``(3,)``.
 
     Returns:
@@ -476,7 +291,7 @@ def goal_term(i: int, poses: np.ndarray, law: np.ndarray, grad: np.ndarray) -> t
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         grad: output, :math:`\nabla\gamma_i`.
 
     Returns:
@@ -499,7 +314,7 @@ def goal(i: int, poses: np.ndarray, law: np.ndarray, out: np.ndarray) -> int:
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         out: output, shape ``(3,)``.
 
     Returns:
@@ -518,7 +333,7 @@ def factors(i: int, poses: np.ndarray, law: np.ndarray, out: np.ndarray) -> int:
     Args:
         i: the agent.
         poses: every agent's pose, shape ``(N, 3)``.
-        law: the law's data (:func:`law_data`).
+        law: the law's data (:func:`~dualnav.navigation.nonholonomic_layout.law_data`).
         out: output: the pseudo-obstacle, each other agent (index order), each obstacle.
 
     Returns:
