@@ -319,7 +319,7 @@ def test_control_is_a_plain_dynamic_control():
 
 
 def test_relation_factors_match_the_formulas_of_section_c2():
-    # the compiled RVF (dynamic_kernel) against eq. (2) of §C.2 written out, in floats
+    # the compiled RVF (rvf_kernel) against eq. (2) of §C.2 written out, in floats
     rng = np.random.default_rng(5)
     lam, h = 1.0, 5.0
     rvf = RelationVerification(5, 3, lam, h)

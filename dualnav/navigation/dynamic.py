@@ -17,8 +17,9 @@ an option, :math:`\prod_j\beta_{ij}`. The value and gradient follow the log-doma
 §0 with the factors :math:`\{\beta_{0i}, H_{nh,i}, g_R\ \forall R\}` (or the pair
 :math:`\beta_{ij}`); the result equals :func:`dualnav.navigation.core.navigation_function`
 on the same factors. The arithmetic of :math:`\phi_i`, :math:`G_i` and law (6) is compiled in
-:mod:`dualnav.navigation.dynamic_kernel`, its only implementation; this module keeps the
-checks, the names and the messages.
+:mod:`dualnav.navigation.dynamic_kernel` (with :mod:`dualnav.navigation.rvf_kernel` for the
+factors of :math:`G_i`), its only implementation; this module keeps the checks, the names and
+the messages.
 
 Law (6) (§C.3), with :math:`S_i=\nabla\phi_i\cdot[\cos\theta_i,\sin\theta_i]`,
 :math:`K_{zi}=\|\nabla\phi_i\|^2+\|q_i-q_{di}\|^2`, :math:`a_i=|S_i|+M_i+g_i`:
@@ -49,7 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dualnav.errors import ConstraintViolation, DualnavWarning, InvalidParameter
-from dualnav.navigation import dynamic_kernel
+from dualnav.navigation import dynamic_kernel, dynamic_layout
 from dualnav.navigation.core import NavigationValue
 from dualnav.navigation.dynamic_params import (
     DynamicControl,
@@ -134,7 +135,7 @@ class DynamicNavigation:
             float(p.reading == "R0"),
             float(p.obstacle_function == "rvf"),
         )
-        self.kernel_args = dynamic_kernel.law_data(
+        self.kernel_args = dynamic_layout.law_data(
             scalars,
             [(g[0], g[1], g[2], math.cos(g[2]), math.sin(g[2])) for g in goals.tolist()],
             [[(rad[i] + rad[j]) ** 2 for j in others[i]] for i in range(n)],
@@ -211,13 +212,13 @@ class DynamicNavigation:
             InvalidParameter: a position (or, from :meth:`control`, a state) is not finite.
             ConstraintViolation: a collision (naming the pair) or outside the workspace.
         """
-        if status == dynamic_kernel.POSITION:
+        if status == dynamic_layout.POSITION:
             row = pos[m].tolist()
             raise InvalidParameter(
                 f"position of agent {self.names[m]} = {row[:2]}: expected 2 finite numbers [m]"
             )
         xi, yi = pos[i, 0], pos[i, 1]
-        if status == dynamic_kernel.WORKSPACE:
+        if status == dynamic_layout.WORKSPACE:
             name = f"workspace boundary ({self.names[i]})"
             if not detail:
                 raise ConstraintViolation(name, value)
@@ -241,7 +242,7 @@ class DynamicNavigation:
         pos = self._positions(positions, 2)
         grad = _empty(2)
         status, m, value, phi, log_b = dynamic_kernel.evaluate(i, pos, self.kernel_args, grad)
-        if status != dynamic_kernel.OK:
+        if status != dynamic_layout.OK:
             self._raise(status, i, m, value, pos)
         return NavigationValue(phi, grad, log_b)
 
@@ -253,7 +254,7 @@ class DynamicNavigation:
         self._check_index(i)
         pos = self._positions(positions, 2)
         status, m, value, theta_nh = dynamic_kernel.theta_nh(i, pos, self.kernel_args)
-        if status != dynamic_kernel.OK:
+        if status != dynamic_layout.OK:
             self._raise(status, i, m, value, pos)
         return theta_nh
 
@@ -272,8 +273,8 @@ class DynamicNavigation:
         status, m, value, u, omega, phi, s_val, theta_nh, damping, drive, kz = (
             dynamic_kernel.control(i, arr, rate, self.kernel_args, grad)
         )
-        if status != dynamic_kernel.OK:
-            if status == dynamic_kernel.STATE:
+        if status != dynamic_layout.OK:
+            if status == dynamic_layout.STATE:
                 row = arr[i].tolist()
                 raise InvalidParameter(
                     f"agent {self.names[i]}: theta = {row[2]!r}, v = {row[3]!r}, theta_nh_rate = "
@@ -288,7 +289,7 @@ class DynamicNavigation:
         pos = self._positions(positions, 2)
         grad = _empty(2)
         status, m, value, big_g = dynamic_kernel.obstacle_value(i, pos, self.kernel_args, grad)
-        if status != dynamic_kernel.OK:
+        if status != dynamic_layout.OK:
             self._raise(status, i, m, value, pos)
         return big_g, grad
 
@@ -306,7 +307,7 @@ class DynamicNavigation:
         pos = self._positions(positions, 2)
         out = _empty(2 + self._factor_count)
         status, m, value = dynamic_kernel.factors(i, pos, self.kernel_args, out)
-        if status != dynamic_kernel.OK:
+        if status != dynamic_layout.OK:
             self._raise(status, i, m, value, pos, detail=False)
         names = (
             self._rvf[i].names if self.params.obstacle_function == "rvf" else self._pair_names[i]

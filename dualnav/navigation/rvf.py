@@ -23,7 +23,7 @@ by :math:`b_{R'}` is safe: in free space every :math:`\beta_{ij}>0`, hence
 :math:`b_{R'}\ge\min_j\beta_{ij}>0`; a pair with :math:`\beta_{ij}\le0` is refused before any
 relation is formed. The navigation function takes the individual :math:`g_R` as its
 factors (§0), never their product. The arithmetic is compiled in
-:mod:`dualnav.navigation.dynamic_kernel`; this module keeps the structure and the names.
+:mod:`dualnav.navigation.rvf_kernel`; this module keeps the structure and the names.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import ConstraintViolation, InvalidParameter
-from dualnav.navigation import dynamic_kernel
+from dualnav.navigation import dynamic_layout, rvf_kernel
 
 __all__ = ["RelationVerification"]
 
@@ -48,7 +48,7 @@ class RelationVerification:
 
     The relation index structure (members and same-level complements of every relation) is
     built once, also as :attr:`kernel_args`, the layout of the compiled RVF
-    (:mod:`~dualnav.navigation.dynamic_kernel`, its only implementation) that
+    (:mod:`~dualnav.navigation.rvf_kernel`, its only implementation) that
     :meth:`relation_factors`, :meth:`value_and_gradient` and the dynamic law call.
 
     Args:
@@ -64,7 +64,7 @@ class RelationVerification:
         complements: per relation, the indices of the other relations of its level.
         names: per relation, ``"relation agentI:{agentJ,agentK}"``.
         kernel_args: the relation structure for the kernels
-            (:func:`~dualnav.navigation.dynamic_kernel.relation_data`).
+            (:func:`~dualnav.navigation.dynamic_layout.relation_data`).
     """
 
     def __init__(
@@ -106,7 +106,7 @@ class RelationVerification:
             f"relation {own}:{{{','.join(names[self.others[m]] for m in rel)}}}"
             for rel in self.members
         )
-        self.kernel_args = dynamic_kernel.relation_data(
+        self.kernel_args = dynamic_layout.relation_data(
             self.lam, self.inv_h, len(self.others), self.members
         )
 
@@ -129,13 +129,13 @@ class RelationVerification:
             ``(g, log_g, g_dx, g_dy)``, one entry per relation.
         """
         n_others = len(self.others)
-        work = dynamic_kernel.work_space(n_others, len(self.members))
-        row = dynamic_kernel.PAIR_ROW
+        work = dynamic_layout.work_space(n_others, len(self.members))
+        row = dynamic_layout.PAIR_ROW
         work[row, :n_others] = beta[:n_others]
         work[row + 1, :n_others] = beta_dx[:n_others]
         work[row + 2, :n_others] = beta_dy[:n_others]
-        count = dynamic_kernel.relation_factors(self.kernel_args, work) + 2
-        row = dynamic_kernel.FACTOR_ROW
+        count = rvf_kernel.relation_factors(self.kernel_args, work) + 2
+        row = dynamic_layout.FACTOR_ROW
         g, log_g, gx, gy = work[row : row + 4, 2:count].tolist()
         return g, log_g, gx, gy
 
@@ -151,10 +151,10 @@ class RelationVerification:
         rad = np.asarray(radii, dtype=float).tolist()
         contact = np.array([(rad[self.agent] + rad[j]) ** 2 for j in self.others])
         grad = np.empty(2)
-        status, m, value, big_g = dynamic_kernel.rvf_value(
+        status, m, value, big_g = rvf_kernel.rvf_value(
             self.agent, pos, contact, self.kernel_args, grad
         )
-        if status != dynamic_kernel.OK:
+        if status != dynamic_layout.OK:
             j = self.others[m]
             name = pair_names[m] if pair_names is not None else f"collision {self.agent}-{j}"
             raise ConstraintViolation(name, value)
