@@ -36,7 +36,7 @@ def warn_flat_fingers(
     """Warn (one :class:`~dualnav.errors.DualnavWarning`) about the flat fingers of a hand.
 
     Args:
-        law: the hand's :class:`~dualnav.navigation.FingerLaw`.
+        law: the hand's :class:`~dualnav.navigation.finger_law.FingerLaw`.
         rows: the fingertips' start positions relative to the hand [m], as lists.
         labels: a name per fingertip, for the message.
         duration: the run's duration [s].

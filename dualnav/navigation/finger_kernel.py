@@ -1,6 +1,6 @@
 r"""Law (12)'s navigation function, compiled: the one implementation of every finger's hot path.
 
-:class:`~dualnav.navigation.fingers.FingerLaw` (planar, §B) and
+:class:`~dualnav.navigation.finger_law.FingerLaw` (planar, §B) and
 :class:`~dualnav.navigation.fingers3d.FingerNavigation3D` (§D.4) keep the checks, the names
 and the messages; the arithmetic of :math:`\phi_i` (eq. 4 with the factors of eq. 10 and
 §B.6) and its gradient is here, compiled with numba (``nopython``, no ``fastmath``: the

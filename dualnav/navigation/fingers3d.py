@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 
 from dualnav.errors import InvalidParameter
 from dualnav.navigation import finger_kernel
-from dualnav.navigation.fingers import FingerLaw
+from dualnav.navigation.finger_law import FingerLaw
 from dualnav.navigation.sector import ConeSector, FingerParams
 
 __all__ = ["ConeSector", "FingerNavigation3D"]
