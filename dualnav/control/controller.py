@@ -446,7 +446,7 @@ class Controller:
         if n_h >= 2:
             a = config.frame_views(self.hands[0].frame)[0]
             b = config.frame_views(self.hands[1].frame)[0]
-            separation = math.dist(a, b)
+            separation = math.dist(a.tolist(), b.tolist())  # floats: 5x faster, same value
         return Tick(
             q=q,
             velocity=result.velocity,

@@ -126,6 +126,7 @@ class Configuration:
         self._supports: dict[int, FloatArray] = {}
         self._placements_fresh = self._joints_fresh = False
         self._q = np.empty(model.nq)
+        self._nv = int(model.nv)  # read a few times a tick: the model does not change
         self._scratch: Configuration | None = None
         self._velocity_names: tuple[str, ...] | None = None
         view = placement_view(self.data, model.nframes)
@@ -153,7 +154,7 @@ class Configuration:
     @property
     def nv(self) -> int:
         """Dimension of the velocity vector (the QP variable)."""
-        return int(self.model.nv)
+        return self._nv
 
     def _set_q(self, q: FloatArray) -> None:
         q = np.asarray(q, dtype=float)

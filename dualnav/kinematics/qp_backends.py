@@ -9,8 +9,10 @@ from dense arrays that the caller overwrites in place every tick, and reports ``
 or ``(None, reason)``; it never raises. A backend is told when the problem's dimensions
 change (``structure``), which is when a persistent solver is set up again.
 
-* ``daqp``: ``daqp.solve`` on preallocated bound and sense arrays (a dual active-set
-  method: exact, and on these problems cheaper than its ``daqp.Model`` with updates, whose
+* ``daqp``: the unconstrained minimizer first, when it is feasible (the solution then,
+  found in one compiled pass: :mod:`~dualnav.kinematics.qp_unconstrained`); else
+  ``daqp.solve`` on preallocated bound and sense arrays (a dual active-set method: exact,
+  and on these problems cheaper than its ``daqp.Model`` with updates, whose
   refactorization costs more than a fresh setup).
 * ``proxqp``: one ``proxsuite.proxqp.dense.QP`` with box constraints, updated in place and
   warm-started from the previous tick's result.
@@ -31,6 +33,7 @@ import scipy.sparse as sparse
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
+from dualnav.kinematics.qp_unconstrained import unconstrained_minimizer
 
 FloatArray = NDArray[np.float64]
 Result = tuple[FloatArray | None, str]
@@ -99,7 +102,12 @@ class Backend:
 
 
 class DaqpBackend(Backend):
-    """DAQP's ``daqp.solve`` with bounds and senses preallocated once per structure."""
+    """DAQP's ``daqp.solve`` with bounds and senses preallocated once per structure.
+
+    The unconstrained minimizer is tried first (:func:`unconstrained_minimizer`): when it
+    satisfies every bound and row it is the solution, and DAQP is not called (its first
+    iteration would return the same point, after a set-up that costs three times more).
+    """
 
     def setup(
         self,
@@ -118,6 +126,9 @@ class DaqpBackend(Backend):
         self._upper = np.empty(n + m)
         self._lower = np.full(n + m, -DAQP_INFINITY)
         self._sense = np.zeros(n + m, dtype=c_int)
+        # the unconstrained minimizer's factor, envelope and result
+        self._factor, self._last, self._x = np.empty((n, n)), np.empty(n, np.int64), np.empty(n)
+        self._shapes = ((n, n), (m, n), (m,), (n,))
 
     def run(
         self,
@@ -129,6 +140,12 @@ class DaqpBackend(Backend):
         ub: FloatArray,
     ) -> Result:
         """Solve the current values (see :meth:`Backend.run`)."""
+        shapes = (P.shape, G.shape, h.shape, c.shape)
+        if shapes == self._shapes and lb.shape == ub.shape == c.shape:
+            # (the compiled pass reads without bounds checks: shapes first; DAQP reports others)
+            x = self._x
+            if unconstrained_minimizer(P, c, G, h, lb, ub, self._factor, self._last, x):
+                return x.copy(), ""
         n = c.size
         self._upper[:n] = ub
         self._upper[n:] = h
