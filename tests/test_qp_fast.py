@@ -12,9 +12,15 @@ import qpsolvers
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from test_kinematics import ROBOT_CASES, finger_limits, inline_start  # noqa: E402
+from test_kinematics import (  # noqa: E402
+    ROBOT_CASES,
+    finger_limits,
+    inline_start,
+    make_tasks,
+)
 from test_qp import INLINE_CASES, SOLVERS, make_stack  # noqa: E402
 
+from dualnav.errors import InvalidParameter  # noqa: E402
 from dualnav.kinematics import (  # noqa: E402
     Configuration,
     FingerConstraint,
@@ -30,6 +36,7 @@ from dualnav.kinematics import (  # noqa: E402
     solve_ik,
 )
 from dualnav.kinematics.qp_backends import QpsolversBackend  # noqa: E402
+from dualnav.kinematics.tasks import HandFrameTask, HandFrameTaskGroup  # noqa: E402
 
 DT = 0.01
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -130,6 +137,50 @@ def test_fingertip_states_are_the_same_from_copied_placements(case, monkeypatch)
             results.append((batch.positions(configuration).copy(), batch.jacobians(configuration)))
     for (p_view, j_view), (p_copy, j_copy) in zip(results[:3], results[3:], strict=True):
         assert np.array_equal(p_view, p_copy) and np.array_equal(j_view, j_copy)
+
+
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_hand_frame_rows_are_the_map_times_pinocchios_frame_jacobian(case):
+    """frame_map_rows, from the joint Jacobians, against M @ pin.getFrameJacobian (LWA)."""
+    model = case.model
+    data = model.createData()
+    configuration = Configuration(model)
+    tasks = [t for t in make_tasks(case, configuration) if isinstance(t, HandFrameTask)]
+    group = HandFrameTaskGroup(tasks)
+    for q in random_configurations(model, 4, seed=8):
+        configuration.update(q)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        stacked, targets = group.compute_rows(configuration)
+        first = 0
+        for task in tasks:
+            maps, target = task.compute_frame_rows(configuration)
+            frame = model.getFrameId(task.hand_frame)
+            expected = maps @ pin.getFrameJacobian(model, data, frame, LWA)
+            alone, _ = task.compute_rows(configuration)
+            scale = max(1.0, float(np.max(np.abs(expected))))
+            np.testing.assert_allclose(alone, expected, rtol=0, atol=1e-14 * scale)
+            assert np.array_equal(stacked[first : first + task.dimension], alone)
+            assert np.array_equal(targets[first : first + task.dimension], target)
+            first += task.dimension
+        assert first == stacked.shape[0]
+
+
+def test_hand_frame_task_map_of_the_wrong_shape_is_refused_by_name():
+    case = ROBOT_CASES[0]
+    configuration = Configuration(case.model)
+    tasks = [t for t in make_tasks(case, configuration) if isinstance(t, HandFrameTask)]
+
+    class Broken(type(tasks[0])):  # type: ignore[misc]
+        def compute_frame_rows(self, configuration):
+            rows, target = super().compute_frame_rows(configuration)
+            return rows[:, :5], target
+
+    broken = tasks[0]
+    broken.__class__ = Broken
+    for evaluate in (broken.compute_rows, HandFrameTaskGroup(tasks).compute_rows):
+        with pytest.raises(InvalidParameter, match=r"Broken.*shape \(3, 5\).*expected \(3, 6\)"):
+            evaluate(configuration)
 
 
 def test_frame_views_by_name_index_and_numpy_index_are_pinocchios_at_every_update():

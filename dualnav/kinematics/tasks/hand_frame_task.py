@@ -1,9 +1,16 @@
 r"""Tasks on one hand frame's twist, evaluated for several hands at once (EQUATIONS.md §D.2).
 
 A :class:`HandFrameTask` gives its rows as a map ``M`` ``(k, 6)`` of the hand's world-aligned
-twist ``[v_H; \omega_H]``: its Jacobian is ``M [J^v_H; J^\omega_H]``. Consecutive such tasks
-in the QP (each hand's planar twist and height/tilt hold) are multiplied by their hands'
-Jacobians in one batched product (:class:`HandFrameTaskGroup`).
+twist ``[v_H; \omega_H]``: its Jacobian is ``M [J^v_H; J^\omega_H]``, with the frame
+Jacobian built from the joint Jacobians of the update (see
+:mod:`~dualnav.kinematics.configuration`),
+
+.. math::  J^v_H = \big(J^v_O - [p_H]_\times J^\omega\big)\,S_H,\qquad
+    J^\omega_H = J^\omega S_H ,
+
+in one compiled pass (:func:`frame_map_rows`) that never forms ``J_H``. Consecutive such
+tasks in the QP (each hand's planar twist and height/tilt hold) are evaluated in one call
+(:class:`HandFrameTaskGroup`).
 """
 
 from __future__ import annotations
@@ -12,12 +19,67 @@ from abc import abstractmethod
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
+from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.task import Task, TaskGroup
 
 FloatArray = NDArray[np.float64]
+
+
+@njit(cache=True)
+def frame_map_rows(
+    maps: FloatArray,
+    frames: NDArray[np.int64],
+    masks: FloatArray,
+    joint: FloatArray,
+    placements: FloatArray,
+    out: FloatArray,
+) -> None:
+    r"""``M_t [J^v_t; J^\omega_t]`` of every task ``t``, stacked into ``out``.
+
+    Args:
+        maps: each task's map ``M_t`` of its frame's twist, ``(T, k, 6)``.
+        frames: each task's frame index, ``(T,)``.
+        masks: each task's ``S_t`` (1 on the joints that move its frame), ``(T, nv)``.
+        joint: the joint Jacobians ``[J^v_O; J^\omega]`` in the world frame, ``(6, nv)``.
+        placements: every frame's ``[R (column-major), p]``, ``(nframes, 12)``: the frame
+            positions ``p_t`` [m] are read from it.
+        out: output, ``(T k, nv)``.
+    """
+    count, k = maps.shape[0], maps.shape[1]
+    nv = joint.shape[1]
+    for t in range(count):
+        frame = frames[t]
+        px, py, pz = placements[frame, 9], placements[frame, 10], placements[frame, 11]
+        first = t * k
+        for j in range(nv):
+            if masks[t, j] == 0.0:
+                for r in range(k):
+                    out[first + r, j] = 0.0
+                continue
+            wx, wy, wz = joint[3, j], joint[4, j], joint[5, j]
+            vx = joint[0, j] - (py * wz - pz * wy)  # the frame origin's velocity, J^v_O - p x w
+            vy = joint[1, j] - (pz * wx - px * wz)
+            vz = joint[2, j] - (px * wy - py * wx)
+            for r in range(k):
+                m = maps[t, r]
+                out[first + r, j] = (
+                    m[0] * vx + m[1] * vy + m[2] * vz + m[3] * wx + m[4] * wy + m[5] * wz
+                )
+
+
+def _checked_maps(tasks: Sequence[Task], maps: list[FloatArray]) -> FloatArray:
+    """The maps stacked ``(T, k, 6)``, float64; each task's must be ``(dimension, 6)``."""
+    for task, rows in zip(tasks, maps, strict=True):
+        if np.shape(rows) != (task.dimension, 6):
+            raise InvalidParameter(
+                f"{type(task).__name__}.compute_frame_rows returned a map of shape "
+                f"{np.shape(rows)}: expected ({task.dimension}, 6)"
+            )
+    return np.array(maps, dtype=float)
 
 
 class HandFrameTask(Task):
@@ -32,7 +94,18 @@ class HandFrameTask(Task):
     def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """``M [J^v; J^w]`` and the target, from one measurement of the frame."""
         rows, target = self.compute_frame_rows(configuration)
-        return rows @ configuration.frame_jacobian(self.hand_frame), target
+        maps = _checked_maps([self], [rows])
+        frame = configuration.get_frame_id(self.hand_frame)
+        jacobian = np.empty((self.dimension, configuration.nv))
+        frame_map_rows(
+            maps,
+            np.array([frame]),
+            configuration.support_mask(frame)[None],
+            configuration.joint_jacobians(),
+            configuration.placements(),
+            jacobian,
+        )
+        return jacobian, target
 
     def compute_jacobian(self, configuration: Configuration) -> FloatArray:
         """``M [J^v; J^w]``, shape ``(k, nv)``."""
@@ -55,16 +128,33 @@ class HandFrameTaskGroup(TaskGroup):
         super().__init__(tasks)
         self._frames = [task.hand_frame for task in self.tasks]  # type: ignore[attr-defined]
         self._sizes = {task.dimension for task in self.tasks}
+        # the frames' indices and support masks in the last configuration seen
+        self._binding: tuple[Configuration | None, NDArray[np.int64], FloatArray] = (
+            None,
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, 0)),
+        )
+
+    def _bind(self, configuration: Configuration) -> tuple[NDArray[np.int64], FloatArray]:
+        bound, frames, masks = self._binding
+        if bound is not configuration:
+            frames = np.array([configuration.get_frame_id(f) for f in self._frames])
+            masks = np.array([configuration.support_mask(f) for f in frames])
+            self._binding = (configuration, frames, masks)
+        return frames, masks
 
     def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
-        """Every task's rows and targets, stacked in order."""
+        """Every task's rows and targets, stacked in order (one compiled pass)."""
         if len(self.tasks) == 1 or len(self._sizes) != 1:
             return super().compute_rows(configuration)
         parts = [
             task.compute_frame_rows(configuration)  # type: ignore[attr-defined]
             for task in self.tasks
         ]
-        maps = np.array([part[0] for part in parts])  # (n, k, 6)
-        jacobians = np.array([configuration.frame_jacobian(f) for f in self._frames])
-        rows = (maps @ jacobians).reshape(-1, configuration.nv)
+        maps = _checked_maps(self.tasks, [part[0] for part in parts])  # (T, k, 6)
+        frames, masks = self._bind(configuration)
+        rows = np.empty((maps.shape[0] * maps.shape[1], configuration.nv))
+        frame_map_rows(
+            maps, frames, masks, configuration.joint_jacobians(), configuration.placements(), rows
+        )
         return rows, np.concatenate([part[1] for part in parts])
