@@ -339,6 +339,30 @@ def test_the_problem_and_solver_are_built_once_and_reused():
     assert other is not problem  # another list of limits: another problem
 
 
+def test_solve_ik_results_equal_the_constructors_objects():
+    """solve_ik builds its result without the constructors' checks: the same objects."""
+    import dataclasses
+
+    from dualnav.kinematics import IKInfo, IKResult
+
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    result = solve_ik(stack.configuration, stack.tasks, stack.limits, DT)
+    info = result.info
+    assert type(result) is IKResult and type(info) is IKInfo
+    assert list(vars(info)) == [f.name for f in dataclasses.fields(IKInfo)]
+    assert list(vars(result)) == [f.name for f in dataclasses.fields(IKResult)]
+    rebuilt = IKResult(
+        result.velocity, result.status, IKInfo(**dataclasses.asdict(info)), result.q_next
+    )
+    assert repr(rebuilt) == repr(result)
+    assert rebuilt.info == info and rebuilt.status == result.status
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.status = "zero"  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        info.scale = 0.0  # type: ignore[misc]
+
+
 def test_a_changed_row_count_rebuilds_the_structure_and_still_solves():
     case = INLINE_CASES[0]
     stack = make_stack(case, inline_start(case.model))

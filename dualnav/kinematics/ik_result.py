@@ -69,6 +69,24 @@ class IKResult:
             )
         object.__setattr__(self, "velocity", velocity)
 
+    @classmethod
+    def from_solver(
+        cls, velocity: FloatArray, status: str, q_next: FloatArray | None, **info: object
+    ) -> IKResult:
+        """The result of :func:`~dualnav.kinematics.solve_ik`, whose fields are checked.
+
+        ``velocity`` a finite float ``(nv,)`` array, ``status`` one of the three, ``info``
+        every field of :class:`IKInfo` by name, in its order: both objects are made with
+        their ``__dict__`` set at once, without the constructors' checks (which cost more
+        than the rest of the tick's bookkeeping). Equal to the constructors' objects.
+        """
+        details = object.__new__(IKInfo)
+        object.__setattr__(details, "__dict__", info)
+        result = object.__new__(cls)
+        fields = {"velocity": velocity, "status": status, "info": details, "q_next": q_next}
+        object.__setattr__(result, "__dict__", fields)
+        return result
+
     @property
     def feasible(self) -> bool:
         """Whether the QP was solved as posed (no relaxation, no zero fallback)."""

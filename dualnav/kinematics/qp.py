@@ -43,7 +43,7 @@ import qpsolvers
 from numpy.typing import NDArray
 
 from dualnav.kinematics.configuration import Configuration
-from dualnav.kinematics.ik_result import OPTIMAL, RELAXED, ZERO, IKInfo, IKResult
+from dualnav.kinematics.ik_result import OPTIMAL, RELAXED, ZERO, IKResult
 from dualnav.kinematics.limits.limit import Limit
 from dualnav.kinematics.qp_backends import SPARSE_SOLVERS, Backend, make_backend
 from dualnav.kinematics.qp_problem import IKProblem
@@ -88,7 +88,7 @@ class _Cached:
 
     def backend(self, solver: str, options: dict[str, Any], relaxed: bool = False) -> Backend:
         try:
-            key: Any = (solver, relaxed, *sorted(options.items()))
+            key: Any = (solver, relaxed, *sorted(options.items())) if options else (solver, relaxed)
             hash(key)
         except TypeError:  # an unhashable option value
             key = (solver, relaxed, repr(sorted(options.items())))
@@ -300,5 +300,15 @@ def solve_ik(
         # x lies within every limit's bounds here (clipped, or zero)
         q_next, scale = safe_step(configuration, x, dt, entry.checked_limits, max_halvings)
         x = scale * x
-    info = IKInfo(solver, reason, status == RELAXED, max_slack, active, scale, solve_time)
-    return IKResult(x, status, info, q_next)
+    return IKResult.from_solver(  # x: a finite float (nv,) array, checked above
+        x,
+        status,
+        q_next,
+        solver=solver,
+        reason=reason,
+        used_slack=status == RELAXED,
+        max_slack=max_slack,
+        active=active,
+        scale=scale,
+        solve_time=solve_time,
+    )
