@@ -98,6 +98,44 @@ def test_placements_are_pinocchios_frame_placements_at_every_update(case, copied
                 assert np.array_equal(placements[frame, 9:], expected.translation)
 
 
+def test_configurations_solved_with_hand_frame_tasks_are_freed():
+    """The QP cache holds problems weakly keyed on the configuration: nothing may pin it."""
+    import gc
+    import weakref
+
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    tasks, limits = stack.tasks, stack.limits
+    assert any(isinstance(task, HandFrameTask) for task in tasks)
+    refs = []
+    for _ in range(3):
+        configuration = Configuration(case.model, q=stack.configuration.q)
+        solve_ik(configuration, tasks, limits, DT)
+        refs.append(weakref.ref(configuration))
+        del configuration
+    gc.collect()
+    assert [ref() for ref in refs] == [None, None, None]
+
+
+def test_configuration_data_is_fixed_and_copies_keep_their_own_placements():
+    import copy
+    import pickle
+
+    model = ROBOT_CASES[0].model
+    q0, q1 = random_configurations(model, 2, seed=9)
+    configuration = Configuration(model, q=q0)
+    with pytest.raises(AttributeError):
+        configuration.data = model.createData()  # type: ignore[misc]
+    with pytest.raises(ValueError):
+        configuration.placements().flags.writeable = True
+    for twin in (copy.deepcopy(configuration), pickle.loads(pickle.dumps(configuration))):
+        assert np.array_equal(twin.q, configuration.q)
+        assert np.array_equal(twin.placements(), configuration.placements())
+        twin.update(q1)
+        assert np.array_equal(twin.placements(), Configuration(model, q=q1).placements())
+        assert np.array_equal(configuration.placements(), Configuration(model, q=q0).placements())
+
+
 def test_placements_view_keeps_its_data_alive():
     model = ROBOT_CASES[0].model
     configuration = Configuration(model, q=random_configurations(model, 1, seed=4)[0])

@@ -176,3 +176,53 @@ def test_daqp_backend_leaves_inconsistent_shapes_to_daqp_instead_of_reading_past
     ):
         backend.solve(*bad, structure=0)  # DAQP's answer or its error, as a reason
         assert len(calls) == 1
+
+
+def test_numerically_singular_cost_is_left_to_the_solver():
+    """No damping and no posture: P = J^T J is singular, its pivots lost to rounding."""
+    rng = np.random.default_rng(12)
+    J = rng.normal(size=(2, 5))
+    P, c = J.T @ J, -J.T @ rng.normal(size=2)
+    bounds = np.full(5, -10.0), np.full(5, 10.0)
+    assert not minimize(P, c, np.zeros((0, 5)), np.zeros(0), *bounds)[0]
+    # and the daqp backend's answer is DAQP's own (a small velocity, not a null-space one)
+    import daqp
+
+    x, _ = DaqpBackend("daqp", {}).solve(P, c, np.zeros((0, 5)), np.zeros(0), *bounds, 0)
+    expected, *_ = daqp.solve(P, c, np.zeros((0, 5)), bounds[1], bounds[0], np.zeros(5, np.intc))
+    assert np.array_equal(x, expected)
+
+
+def test_an_overflowing_minimizer_is_refused():
+    P, c = np.array([[1e-300]]), np.array([1e10])
+    feasible, x = minimize(
+        P, c, np.zeros((0, 1)), np.zeros(0), np.full(1, -np.inf), np.full(1, np.inf)
+    )
+    assert not feasible and not np.isfinite(x).all()
+
+
+@pytest.mark.parametrize("kind", ["float32", "fortran", "strided", "readonly", "list"])
+def test_other_array_kinds_go_to_daqp_without_another_compilation(kind, monkeypatch):
+    """Not C-contiguous float64: DAQP reads them as before (its answer or its error)."""
+    n = 4
+    P, c = np.diag([1.0, 2.0, 3.0, 4.0]), np.array([1.0, -1.0, 0.5, 0.0])
+    G, h = np.ones((1, n)), np.array([10.0])
+    lb, ub = np.full(n, -5.0), np.full(n, 5.0)
+    if kind == "float32":
+        P = P.astype(np.float32)
+    elif kind == "fortran":
+        P = np.asfortranarray(P + 0.1 * (np.eye(n, k=1) + np.eye(n, k=-1)))
+    elif kind == "strided":
+        c = np.repeat(c, 2)[::2]
+    elif kind == "readonly":
+        P.flags.writeable = False
+    args = (P.tolist(), c, G, h, lb, ub) if kind == "list" else (P, c, G, h, lb, ub)
+    x, reason = DaqpBackend("daqp", {}).solve(*args, structure=0)
+    assert len(unconstrained_minimizer.signatures) == 1  # its one signature, no other
+
+    import dualnav.kinematics.qp_backends as backends
+
+    monkeypatch.setattr(backends, "unconstrained_minimizer", lambda *a: False)
+    daqp_x, daqp_reason = DaqpBackend("daqp", {}).solve(*args, structure=0)
+    assert reason == daqp_reason
+    assert (x is None and daqp_x is None) or np.array_equal(x, daqp_x)

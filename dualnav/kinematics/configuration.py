@@ -85,9 +85,8 @@ def placement_view(data: pin.Data, nframes: int) -> FloatArray | None:
             return None
     buffer = (ctypes.c_double * (12 * nframes)).from_address(base)
     buffer.owner = data  # type: ignore[attr-defined]  # the view's base keeps data alive
-    view = np.frombuffer(memoryview(buffer), dtype=np.float64).reshape(nframes, 12)
-    view.flags.writeable = False
-    return view
+    # a read-only base: the view cannot be made writeable into Pinocchio's memory
+    return np.frombuffer(memoryview(buffer).toreadonly(), dtype=np.float64).reshape(nframes, 12)
 
 
 class Configuration:
@@ -110,7 +109,7 @@ class Configuration:
         self, model: pin.Model, data: pin.Data | None = None, q: FloatArray | None = None
     ) -> None:
         self.model = model
-        self.data = model.createData() if data is None else data.copy()
+        self._data = model.createData() if data is None else data.copy()
         self.version = 0
         self._frame_ids: dict[str, int] = {}
         self._rows: dict[int, int] = {}  # frame id -> row of the tracked arrays
@@ -129,7 +128,7 @@ class Configuration:
         self._nv = int(model.nv)  # read a few times a tick: the model does not change
         self._scratch: Configuration | None = None
         self._velocity_names: tuple[str, ...] | None = None
-        view = placement_view(self.data, model.nframes)
+        view = placement_view(self._data, model.nframes)
         # without a view of Pinocchio's placements, a copy refreshed from per-frame views
         self._placement_copy: FloatArray | None = None
         if view is None:
@@ -138,6 +137,23 @@ class Configuration:
             view.flags.writeable = False
         self._placements = view
         self.update(pin.neutral(model) if q is None else q)
+
+    @property
+    def data(self) -> pin.Data:
+        """This configuration's own Pinocchio data (read its fields; do not replace it).
+
+        Fixed for the configuration's life: :meth:`placements` is a view of its frame
+        placements.
+        """
+        return self._data
+
+    def __deepcopy__(self, memo: dict) -> Configuration:
+        """:meth:`copy` (the same model, its own data and placement view)."""
+        return self.copy()
+
+    def __reduce__(self) -> tuple:
+        """Pickled as its model, data and ``q``; rebuilt through the constructor."""
+        return (Configuration, (self.model, self._data, self._q.copy()))
 
     @property
     def q(self) -> FloatArray:

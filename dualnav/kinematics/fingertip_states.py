@@ -132,7 +132,7 @@ def relative_jacobians(
 
 
 class _Binding:
-    """A fingertip set's frame indices in one configuration, and the joints that move them."""
+    """A fingertip set's frame indices in a model, and the joints that move them."""
 
     def __init__(
         self,
@@ -140,7 +140,7 @@ class _Binding:
         hand_frames: Sequence[Frame],
         tip_frames: Sequence[Frame],
     ) -> None:
-        self.configuration = configuration
+        self.model = configuration.model
         self.hands = np.array([configuration.get_frame_id(f) for f in hand_frames], dtype=np.int64)
         self.tips = np.array([configuration.get_frame_id(f) for f in tip_frames], dtype=np.int64)
         # S_j - S_H: the joints between each hand and its fingertip, (N, nv)
@@ -208,7 +208,7 @@ class FingertipSet:
                 f"fingertip bases have shape {self.bases.shape}: expected ({count}, 3, 3)"
             )
         self.bases = np.ascontiguousarray(self.bases, dtype=float)
-        self._bindings: dict[int, _Binding] = {}
+        self._binding: _Binding | None = None
         self._states = VersionCache()
         self._jacobians = VersionCache()
 
@@ -216,14 +216,14 @@ class FingertipSet:
         return len(self.tip_frames)
 
     def _bind(self, configuration: Configuration) -> _Binding:
-        """The fingertips' frame indices in ``configuration`` (looked up once)."""
-        binding = self._bindings.get(id(configuration))
-        if binding is None or binding.configuration is not configuration:
-            if len(self._bindings) >= 8:  # a few configurations at a time (tick + safety)
-                self._bindings.pop(next(iter(self._bindings)))
-            binding = self._bindings[id(configuration)] = _Binding(
-                configuration, self.hand_frames, self.tip_frames
-            )
+        """The fingertips' frame indices in ``configuration``'s model (looked up once).
+
+        Keyed on the model: a reference to the configuration would keep the QP's cache
+        entry for it (weakly keyed on it) alive.
+        """
+        binding = self._binding
+        if binding is None or binding.model is not configuration.model:
+            binding = self._binding = _Binding(configuration, self.hand_frames, self.tip_frames)
         return binding
 
     def states(self, configuration: Configuration) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -128,7 +128,7 @@ class DaqpBackend(Backend):
         self._sense = np.zeros(n + m, dtype=c_int)
         # the unconstrained minimizer's factor, envelope and result
         self._factor, self._last, self._x = np.empty((n, n)), np.empty(n, np.int64), np.empty(n)
-        self._shapes = ((n, n), (m, n), (m,), (n,))
+        self._shapes = ((n, n), (n,), (m, n), (m,), (n,), (n,))  # P, c, G, h, lb, ub
 
     def run(
         self,
@@ -140,12 +140,15 @@ class DaqpBackend(Backend):
         ub: FloatArray,
     ) -> Result:
         """Solve the current values (see :meth:`Backend.run`)."""
-        shapes = (P.shape, G.shape, h.shape, c.shape)
-        if shapes == self._shapes and lb.shape == ub.shape == c.shape:
-            # (the compiled pass reads without bounds checks: shapes first; DAQP reports others)
+        # the compiled pass reads without bounds checks: the set-up shapes only, and its one
+        # signature (C-contiguous float64, as the QP's arrays are) refuses other types
+        try:
+            fits = (P.shape, c.shape, G.shape, h.shape, lb.shape, ub.shape) == self._shapes
             x = self._x
-            if unconstrained_minimizer(P, c, G, h, lb, ub, self._factor, self._last, x):
+            if fits and unconstrained_minimizer(P, c, G, h, lb, ub, self._factor, self._last, x):
                 return x.copy(), ""
+        except (AttributeError, TypeError):  # not arrays of that kind: DAQP's to read
+            pass
         n = c.size
         self._upper[:n] = ub
         self._upper[n:] = h

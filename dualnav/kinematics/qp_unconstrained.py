@@ -33,10 +33,17 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["unconstrained_minimizer"]
+__all__ = ["SINGULAR_PIVOT", "unconstrained_minimizer"]
+
+#: A Cholesky pivot below this fraction of its diagonal entry of P counts as singular:
+#: the minimizer is then left to the solver.
+SINGULAR_PIVOT = 1e-10
 
 
-@njit(cache=True)
+@njit(
+    "b1(f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], i8[::1], f8[::1])",
+    cache=True,
+)
 def unconstrained_minimizer(
     P: FloatArray,
     c: FloatArray,
@@ -51,7 +58,8 @@ def unconstrained_minimizer(
     r"""``x = -P^{-1} c`` into ``x``; ``True`` iff it is finite and satisfies every constraint.
 
     Args:
-        P: the cost matrix, symmetric, ``(n, n)`` (its upper triangle is read).
+        P: the cost matrix, symmetric (only its upper triangle is read: the QP's
+            :class:`~dualnav.kinematics.IKProblem` builds it exactly symmetric), ``(n, n)``.
         c: the cost vector, ``(n,)``.
         G: the rows, ``(m, n)``.
         h: their bounds, ``(m,)``.
@@ -61,10 +69,14 @@ def unconstrained_minimizer(
         last: scratch, ``(n,)``: each row of ``U``'s last column in its envelope.
         x: output, ``(n,)``.
 
+    Compiled for C-contiguous float64 arrays (and int64 ``last``) only: other types raise
+    ``TypeError`` instead of compiling another version.
+
     Returns:
         ``False`` (``x`` then meaningless) if ``P`` is not numerically positive definite
-        (a pivot ``<= 0`` or NaN), or if ``x`` violates a bound or a row (``lb <= x <= ub``
-        and ``G x <= h`` are required exactly; a NaN anywhere fails them).
+        (a pivot ``<= 0``, below :data:`SINGULAR_PIVOT` times its diagonal entry, or NaN),
+        if ``x`` is not finite, or if it violates a bound or a row (``lb <= x <= ub`` and
+        ``G x <= h`` are required exactly; a NaN anywhere fails them).
     """
     n = c.shape[0]
     for i in range(n):
@@ -77,7 +89,9 @@ def unconstrained_minimizer(
         last[i] = end
     for k in range(n):  # right-looking: row k scaled, then subtracted from the rows below
         pivot = U[k, k]
-        if not pivot > 0.0:
+        # a pivot lost to cancellation (P numerically singular: no damping, no posture)
+        # would add an arbitrary null-space motion that the bounds need not stop
+        if not (pivot > 0.0 and pivot > SINGULAR_PIVOT * P[k, k]):
             return False
         d = math.sqrt(pivot)
         U[k, k] = d
@@ -104,7 +118,7 @@ def unconstrained_minimizer(
             t -= U[i, j] * x[j]
         x[i] = t / U[i, i]
     for j in range(n):
-        if not (lb[j] <= x[j] <= ub[j]):
+        if not (math.isfinite(x[j]) and lb[j] <= x[j] <= ub[j]):
             return False
     for i in range(h.shape[0]):
         row = 0.0

@@ -1,23 +1,26 @@
 """Per-configuration bookkeeping of batched consumers: frame rows and cached values.
 
-Objects that evaluate many frames at once (fingertip sets, limits) look up their frames'
-rows in a :class:`~dualnav.kinematics.Configuration` once (:class:`TrackedFrames`) and keep
-what they computed at the last few configuration states (:class:`VersionCache`), so that
-a tick's tasks, limits and safety check share one evaluation.
+Objects that evaluate many frames at once (limits) look up their frames' indices in the
+model once (:class:`FrameIndices`) and read them from
+:meth:`~dualnav.kinematics.Configuration.placements`, and keep what they computed at the
+last few configuration states (:class:`VersionCache`), so that a tick's tasks, limits and
+safety check share one evaluation.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from dualnav.kinematics.configuration import Configuration, Frame, IndexArray
 
 
-class TrackedFrames:
-    """A fixed list of frames and their rows in each configuration's tracked arrays.
+class FrameIndices:
+    """A fixed list of frames and their indices in the model, looked up once per model.
 
-    The rows are looked up once per configuration (a few configurations at a time: the
-    tick's and the safety step's scratch one), not on every tick.
+    Keyed on the model, not on a configuration: the QP's cache holds its problems weakly
+    keyed on the configuration, which a reference from a task or limit would keep alive.
 
     Args:
         frames: frame names or indices.
@@ -25,19 +28,21 @@ class TrackedFrames:
 
     def __init__(self, frames: Sequence[Frame]) -> None:
         self.frames = tuple(frames)
-        self._rows: dict[int, tuple[Configuration, IndexArray]] = {}
+        self._model: object = None
+        self._ids = np.zeros(0, dtype=np.intp)
 
-    def rows(self, configuration: Configuration) -> IndexArray:
-        """Rows of the frames in ``configuration``, shape ``(len(frames),)``."""
-        entry = self._rows.get(id(configuration))
-        if entry is None or entry[0] is not configuration:
-            if len(self._rows) >= 8:
-                self._rows.pop(next(iter(self._rows)))
-            entry = self._rows[id(configuration)] = (
-                configuration,
-                configuration.track_frames(self.frames),
+    def ids(self, configuration: Configuration) -> IndexArray:
+        """Indices of the frames in ``configuration``'s model, shape ``(len(frames),)``.
+
+        Raises:
+            FrameNotFound: a frame does not exist (the message lists those that do).
+        """
+        if self._model is not configuration.model:
+            self._ids = np.array(
+                [configuration.get_frame_id(frame) for frame in self.frames], dtype=np.intp
             )
-        return entry[1]
+            self._model = configuration.model
+        return self._ids
 
 
 class VersionCache:

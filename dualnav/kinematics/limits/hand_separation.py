@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.limits.limit import BarrierLimit
-from dualnav.kinematics.tracking import TrackedFrames
+from dualnav.kinematics.tracking import FrameIndices
 
 FloatArray = NDArray[np.float64]
 
@@ -49,15 +49,14 @@ class HandSeparation(BarrierLimit):
             raise InvalidParameter(f"margin_fraction = {margin_fraction!r}: expected >= 0")
         self.offsets = np.array([((1.0 + margin_fraction) ** 2 - 1.0) * self.distance**2])
         self._names = (f"{self.name}: {first_frame} - {second_frame}",)
-        self._frames = TrackedFrames([first_frame, second_frame])
+        self._frames = FrameIndices([first_frame, second_frame])
 
     def margin_names(self) -> tuple[str, ...]:
         """One name: the hand pair."""
         return self._names
 
     def _offset(self, configuration: Configuration) -> FloatArray:
-        rows = self._frames.rows(configuration)  # first: tracking new frames reallocates
-        positions = configuration.tracked_positions()[rows]
+        positions = configuration.placements()[self._frames.ids(configuration), 9:]
         return positions[0] - positions[1]
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:

@@ -128,8 +128,10 @@ class HandFrameTaskGroup(TaskGroup):
         super().__init__(tasks)
         self._frames = [task.hand_frame for task in self.tasks]  # type: ignore[attr-defined]
         self._sizes = {task.dimension for task in self.tasks}
-        # the frames' indices and support masks in the last configuration seen
-        self._binding: tuple[Configuration | None, NDArray[np.int64], FloatArray] = (
+        # the frames' indices and support masks in the last model seen: they depend on the
+        # model only (keyed on the model, not the configuration: the QP's cache holds this
+        # group weakly keyed on the configuration, which a reference here would keep alive)
+        self._binding: tuple[object, NDArray[np.int64], FloatArray] = (
             None,
             np.zeros(0, dtype=np.int64),
             np.zeros((0, 0)),
@@ -137,10 +139,10 @@ class HandFrameTaskGroup(TaskGroup):
 
     def _bind(self, configuration: Configuration) -> tuple[NDArray[np.int64], FloatArray]:
         bound, frames, masks = self._binding
-        if bound is not configuration:
+        if bound is not configuration.model:
             frames = np.array([configuration.get_frame_id(f) for f in self._frames])
             masks = np.array([configuration.support_mask(f) for f in frames])
-            self._binding = (configuration, frames, masks)
+            self._binding = (configuration.model, frames, masks)
         return frames, masks
 
     def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
