@@ -16,13 +16,14 @@ placement once (``pin.updateFramePlacements``); :meth:`Configuration.placements`
 an ``(nframes, 12)`` array of them, ``[R (column-major), p]`` per frame: a view of
 Pinocchio's own frame placements (no copy) when their memory has that layout (it has, for
 ``SE3`` of doubles; checked frame by frame at construction), else a copy refreshed per
-update. Compiled consumers (the fingertips) read any frame from it by index without a
-Python call per frame. Every frame asked for once (by name, index or :meth:`track_frames`)
-is also *tracked*: :meth:`Configuration.tracked_positions` gathers the positions ``(T, 3)``
-of all tracked frames at once. Frame Jacobians are computed once per update
-and frame (``pin.getFrameJacobian``); batched consumers (the fingertips) use the joint
-Jacobians ``J = [J^v_O; J^\omega]`` of ``pin.computeJointJacobians`` directly (world frame,
-``J^v_O`` the velocity of the point at the world origin), with
+update. Compiled consumers (the fingertips, the hand-frame tasks) read any frame from it
+by index without a Python call per frame. Every frame asked for
+once (by name, index or :meth:`track_frames`) is also *tracked*:
+:meth:`Configuration.tracked_positions` gathers the positions ``(T, 3)`` of all tracked
+frames at once. Frame Jacobians are computed once per update and frame
+(``pin.getFrameJacobian``); batched consumers (the fingertips, the hand-frame tasks) use
+the joint Jacobians ``J = [J^v_O; J^\omega]`` of ``pin.computeJointJacobians`` directly
+(world frame, ``J^v_O`` the velocity of the point at the world origin), with
 
 .. math::  J^v_F = \big(J^v_O - [p_F]_\times J^\omega\big)\,S_F,\qquad J^\omega_F = J^\omega S_F ,
 
