@@ -90,6 +90,46 @@ def test_a_custom_barrier_limit_of_the_wrong_shape_is_refused_by_name():
     assert G.shape == (3, 5) and np.allclose(h, 0.5 * 1.0 / 0.01 / np.sqrt(5.0))
 
 
+def test_a_custom_limit_without_row_names_gets_numbered_rows_and_wrong_counts_are_refused():
+    """Active rows are named by index into the names: a limit must not leave them short."""
+    from dualnav.errors import InvalidParameter
+    from dualnav.kinematics import PostureTask, solve_ik
+    from dualnav.kinematics.limits.limit import Limit
+
+    configuration = _sample_configuration()
+    nv = configuration.nv
+    G = np.zeros((2, nv))
+    G[0, 0] = G[1, 1] = 1.0  # qdot_0 <= 0 and qdot_1 <= 0, both active under the task
+
+    class Unnamed(Limit):
+        name = "unnamed"
+
+        def compute_qp_inequalities(self, configuration, dt):
+            return G, np.zeros(2)
+
+        def compute_margins(self, configuration):
+            return np.ones(2)
+
+        def margin_names(self):
+            return ("a", "b")
+
+    target = np.array(configuration.q)
+    target[:2] += 1.0  # pulls both joints up, against the rows
+    task = PostureTask(target, cost=1.0, gain=10.0)
+    result = solve_ik(configuration, [task], [Unnamed()], 0.01)
+    assert result.status == "optimal"
+    assert {"unnamed: row 0", "unnamed: row 1"} <= set(result.info.active)
+
+    class Misnamed(Unnamed):
+        def row_names(self):
+            return ("only one",)
+
+    with pytest.raises(
+        InvalidParameter, match="limit 'unnamed': row_names.. gives 1 names for its 2 rows"
+    ):
+        solve_ik(configuration, [task], [Misnamed()], 0.01)
+
+
 def test_a_custom_limit_whose_rows_and_bounds_disagree_is_refused_by_name():
     from dualnav.errors import InvalidParameter
     from dualnav.kinematics import IKProblem

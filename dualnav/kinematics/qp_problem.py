@@ -197,7 +197,15 @@ class IKProblem:
         hard: list[bool] = []
         for limit, size in zip(self.limits, self._row_sizes, strict=True):
             if size:
-                names.extend(limit.row_names())
+                row_names = tuple(limit.row_names())
+                if not row_names:  # Limit's default: the rows are numbered
+                    row_names = tuple(f"{limit.name}: row {k}" for k in range(size))
+                elif len(row_names) != size:  # names are read by index: they must match
+                    raise InvalidParameter(
+                        f"limit {limit.name!r}: row_names() gives {len(row_names)} names for "
+                        f"its {size} rows: expected one name per row"
+                    )
+                names.extend(row_names)
                 hard.extend([limit.hard] * size)
         self.names = tuple(names)
         self.hard_rows = np.array(hard, dtype=bool)
@@ -265,8 +273,11 @@ class IKProblem:
         limit_rows = []
         for limit in self.limits:
             rows = limit.compute_qp_inequalities(configuration, dt)
-            if rows is not None:
-                rows = (np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float))
+            if rows is not None:  # contiguous: solvers (DAQP) may read a strided array's buffer
+                rows = (
+                    np.ascontiguousarray(rows[0], dtype=float),
+                    np.ascontiguousarray(rows[1], dtype=float),
+                )
             if rows is not None and (
                 rows[0].ndim != 2 or rows[0].shape[1] != nv or rows[1].shape != rows[0].shape[:1]
             ):
