@@ -213,6 +213,43 @@ def test_the_safety_step_scales_a_step_that_would_cross_a_constraint():
         assert np.all(limit.compute_margins(after) >= 0.0)
 
 
+def test_the_safety_step_from_outside_a_set_accepts_no_worse_and_refuses_nan():
+    """A margin already negative may not decrease; a NaN margin is never acceptable."""
+    from dualnav.kinematics.limits.limit import Limit
+
+    case = INLINE_CASES[0]
+    model = case.model
+    joint = model.joints[1]
+
+    class Linear(Limit):  # margin = q_j - a, or NaN
+        name = "linear"
+
+        def __init__(self, a, nan=False):
+            self.a, self.nan = a, nan
+
+        def compute_margins(self, configuration):
+            value = configuration.q[joint.idx_q] - self.a
+            return np.array([np.nan if self.nan else value, 1.0])
+
+        def margin_names(self):
+            return ("linear", "slack")
+
+    configuration = Configuration(model, q=inline_start(model))
+    q_j = configuration.q[joint.idx_q]
+    velocity = np.zeros(model.nv)
+    velocity[joint.idx_v] = 1.0
+    outside = Linear(q_j + 0.5)  # margin -0.5 now
+    _, scale = safe_step(configuration, velocity, DT, [outside])
+    assert scale == 1.0  # -0.5 + 0.01: still negative, but no worse
+    _, scale = safe_step(configuration, -velocity, DT, [outside])
+    assert scale == 0.0  # decreasing at every scale: refused
+    inside = Linear(q_j - 0.004)  # margin 0.004: a full or a half step would cross it
+    q_next, scale = safe_step(configuration, -velocity, DT, [inside])
+    assert scale == 0.25 and q_next[joint.idx_q] - inside.a >= 0.0
+    _, scale = safe_step(configuration, velocity, DT, [Linear(0.0, nan=True)])
+    assert scale == 0.0
+
+
 # ----------------------------------------------------------------------------- closed loop
 @dataclass
 class LoopStats:

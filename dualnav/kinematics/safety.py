@@ -74,13 +74,17 @@ def safe_step(
     velocity = np.asarray(velocity, dtype=float)
     if not limits:  # nothing to check: the step as commanded
         return configuration.integrate(velocity, dt), 1.0
-    floor = np.minimum(collect_margins(configuration, limits), 0.0)
+    floor = None  # min(margins now, 0): needed only when a candidate's margin is negative
     candidate = configuration.scratch()
     scale = 1.0
     for _ in range(max_halvings + 1):
         q_next = configuration.integrate(velocity if scale == 1.0 else scale * velocity, dt)
         candidate.update_placements(q_next)
         margins = collect_margins(candidate, limits)
+        if (margins >= 0.0).all():  # >= floor, which is <= 0 (a NaN margin is neither)
+            return q_next, scale
+        if floor is None:
+            floor = np.minimum(collect_margins(configuration, limits), 0.0)
         if (margins >= floor).all():
             return q_next, scale
         scale *= 0.5
