@@ -760,3 +760,15 @@ def test_all_is_sorted_and_names_only_what_is_exported(module):
 def test_every_task_kind_raises_on_a_bad_cost_with_the_value():
     with pytest.raises(InvalidParameter, match=r"FingertipTask3D cost = -1.0: expected"):
         FingertipTask3D("h", "t", cost=-1.0)
+
+
+@pytest.mark.parametrize("u, omega", [(np.nan, 0.0), (0.0, np.inf), ("fast", 0.0), (None, 1.0)])
+def test_a_bad_unicycle_command_is_refused_naming_it(u, omega):
+    case = ROBOT_CASES[0]
+    configuration = Configuration(case.model, q=case.random_q(np.random.default_rng(1), 0.1))
+    hand = case.hands[0]
+    task = PlanarTwistTask(hand.frame, hand.heading_axis, work_plane(configuration, hand))
+    task.set_unicycle_command(np.float64(0.1), 2)  # numpy and integer numbers are fine
+    with pytest.raises(InvalidParameter, match=r"unicycle command \(u=.*expected finite numbers"):
+        task.set_unicycle_command(u, omega)
+    assert task._command == (0.1, 2.0)  # the previous command is kept

@@ -222,10 +222,12 @@ class IKProblem:
         Raises:
             InvalidParameter: bad ``dt`` or ``damping``.
         """
-        if not (np.isfinite(dt) and dt > 0.0):
-            raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
-        if not (np.isfinite(damping) and damping >= 0.0):
-            raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            if not (np.isfinite(dt) and dt > 0.0):  # numpy scalars and 0-d arrays too
+                raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
+        if not (isinstance(damping, (int, float)) and math.isfinite(damping) and damping >= 0.0):
+            if not (np.isfinite(damping) and damping >= 0.0):
+                raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
         task_rows, limit_rows = self._evaluate(configuration, dt)
         if (
             tuple(jacobian.shape[0] for jacobian, _, _ in task_rows) != self._task_sizes

@@ -56,9 +56,15 @@ class PlanarTwistTask(HandFrameTask):
 
     def set_unicycle_command(self, u: float, omega: float) -> None:
         r"""Set the command: speed ``u`` [m/s] along the heading, turn rate ``\omega`` [rad/s]."""
-        if not (np.isfinite(u) and np.isfinite(omega)):
-            raise InvalidParameter(f"unicycle command (u={u!r}, omega={omega!r}): expected finite")
-        self._command = (float(u), float(omega))
+        try:
+            command = (float(u), float(omega))
+        except (TypeError, ValueError):
+            command = (math.nan, math.nan)
+        if not (math.isfinite(command[0]) and math.isfinite(command[1])):
+            raise InvalidParameter(
+                f"unicycle command (u={u!r}, omega={omega!r}): expected finite numbers"
+            )
+        self._command = command
 
     def set_feedforward(self, velocity: FloatArray) -> None:
         r"""Set ``[\dot x, \dot y, \dot\theta]`` [m/s, m/s, rad/s] ; replaces the command."""
