@@ -307,8 +307,7 @@ class Configuration:
             views = (self._translation_views[row], self._rotation_views[row])
             if cacheable:
                 self._views[frame] = views
-        if not self._placements_fresh:
-            self._refresh_placements()
+        self.placements()  # brings the placements up to date
         return views
 
     def tracked_rotations(self, rows: Sequence[int] | IndexArray) -> FloatArray:

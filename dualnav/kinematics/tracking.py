@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from dualnav.kinematics.configuration import Configuration, Frame, IndexArray
+from dualnav.kinematics.configuration import Configuration, FloatArray, Frame, IndexArray
 
 
 class FrameIndices:
@@ -30,6 +30,7 @@ class FrameIndices:
         self.frames = tuple(frames)
         self._model: object = None
         self._ids = np.zeros(0, dtype=np.intp)
+        self._masks: FloatArray | None = None
 
     def ids(self, configuration: Configuration) -> IndexArray:
         """Indices of the frames in ``configuration``'s model, shape ``(len(frames),)``.
@@ -41,8 +42,18 @@ class FrameIndices:
             self._ids = np.array(
                 [configuration.get_frame_id(frame) for frame in self.frames], dtype=np.intp
             )
+            self._masks = None
             self._model = configuration.model
         return self._ids
+
+    def support_masks(self, configuration: Configuration) -> FloatArray:
+        """Each frame's :meth:`~dualnav.kinematics.Configuration.support_mask`, ``(n, nv)``."""
+        ids = self.ids(configuration)
+        if self._masks is None:
+            self._masks = np.array([configuration.support_mask(i) for i in ids]).reshape(
+                len(ids), configuration.nv
+            )
+        return self._masks
 
 
 class VersionCache:

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.task import Task, TaskGroup
+from dualnav.kinematics.tracking import FrameIndices
 
 FloatArray = NDArray[np.float64]
 
@@ -128,22 +129,7 @@ class HandFrameTaskGroup(TaskGroup):
         super().__init__(tasks)
         self._frames = [task.hand_frame for task in self.tasks]  # type: ignore[attr-defined]
         self._sizes = {task.dimension for task in self.tasks}
-        # the frames' indices and support masks in the last model seen: they depend on the
-        # model only (keyed on the model, not the configuration: the QP's cache holds this
-        # group weakly keyed on the configuration, which a reference here would keep alive)
-        self._binding: tuple[object, NDArray[np.int64], FloatArray] = (
-            None,
-            np.zeros(0, dtype=np.int64),
-            np.zeros((0, 0)),
-        )
-
-    def _bind(self, configuration: Configuration) -> tuple[NDArray[np.int64], FloatArray]:
-        bound, frames, masks = self._binding
-        if bound is not configuration.model:
-            frames = np.array([configuration.get_frame_id(f) for f in self._frames])
-            masks = np.array([configuration.support_mask(f) for f in frames])
-            self._binding = (configuration.model, frames, masks)
-        return frames, masks
+        self._indices = FrameIndices(self._frames)  # per model, never a configuration
 
     def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """Every task's rows and targets, stacked in order (one compiled pass)."""
@@ -154,7 +140,8 @@ class HandFrameTaskGroup(TaskGroup):
             for task in self.tasks
         ]
         maps = _checked_maps(self.tasks, [part[0] for part in parts])  # (T, k, 6)
-        frames, masks = self._bind(configuration)
+        frames = self._indices.ids(configuration)
+        masks = self._indices.support_masks(configuration)
         rows = np.empty((maps.shape[0] * maps.shape[1], configuration.nv))
         frame_map_rows(
             maps, frames, masks, configuration.joint_jacobians(), configuration.placements(), rows
