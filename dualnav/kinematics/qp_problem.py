@@ -53,6 +53,11 @@ def _consecutive(tasks: tuple[Task, ...]) -> list[tuple[tuple[Any, Task], list[T
     return runs
 
 
+def _is_finite(value: Any) -> bool:
+    """``math.isfinite`` for Python numbers (a tenth of numpy's cost), numpy's for the rest."""
+    return math.isfinite(value) if isinstance(value, (int, float)) else bool(np.isfinite(value))
+
+
 @njit(cache=True)
 def add_weighted_gram(
     A: FloatArray,
@@ -222,12 +227,10 @@ class IKProblem:
         Raises:
             InvalidParameter: bad ``dt`` or ``damping``.
         """
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
-            if not (np.isfinite(dt) and dt > 0.0):  # numpy scalars and 0-d arrays too
-                raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
-        if not (isinstance(damping, (int, float)) and math.isfinite(damping) and damping >= 0.0):
-            if not (np.isfinite(damping) and damping >= 0.0):
-                raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
+        if not (_is_finite(dt) and dt > 0.0):
+            raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
+        if not (_is_finite(damping) and damping >= 0.0):
+            raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
         task_rows, limit_rows = self._evaluate(configuration, dt)
         if (
             tuple(jacobian.shape[0] for jacobian, _, _ in task_rows) != self._task_sizes
