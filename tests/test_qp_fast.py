@@ -406,13 +406,16 @@ def test_a_changed_row_count_rebuilds_the_structure_and_still_solves():
     stack = make_stack(case, inline_start(case.model))
     configuration = stack.configuration
     limit = stack.limits[1]
-    solve_ik(configuration, stack.tasks, stack.limits, DT)
-    problem, _ = prepare_ik(configuration, stack.tasks, stack.limits)
-    structure, rows = problem.structure, problem.h.size
+    kept = [None]  # all rows, then the first 3 (patched on the instance before the first
+    # solve: the QP evaluates it through its Python methods, not its compiled term)
     original = limit.compute_qp_inequalities
-    limit.compute_qp_inequalities = lambda c, dt: tuple(a[:3] for a in original(c, dt))
-    limit.row_names = lambda: limit.margin_names()[:3]
+    limit.compute_qp_inequalities = lambda c, dt: tuple(a[: kept[0]] for a in original(c, dt))
+    limit.row_names = lambda: limit.margin_names()[: kept[0]]
     try:
+        solve_ik(configuration, stack.tasks, stack.limits, DT)
+        problem, _ = prepare_ik(configuration, stack.tasks, stack.limits)
+        structure, rows = problem.structure, problem.h.size
+        kept[0] = 3
         result = solve_ik(configuration, stack.tasks, stack.limits, DT)
     finally:
         del limit.compute_qp_inequalities, limit.row_names

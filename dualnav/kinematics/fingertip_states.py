@@ -226,6 +226,13 @@ class FingertipSet:
             binding = self._binding = _Binding(configuration, self.hand_frames, self.tip_frames)
         return binding
 
+    def indices(
+        self, configuration: Configuration
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]:
+        """The fingertips' and hands' frame indices ``(N,)`` and ``S_j - S_H`` ``(N, nv)``."""
+        binding = self._bind(configuration)
+        return binding.tips, binding.hands, binding.mask
+
     def states(self, configuration: Configuration) -> tuple[FloatArray, FloatArray, FloatArray]:
         r"""``(positions, to_local, offsets)`` of every fingertip.
 

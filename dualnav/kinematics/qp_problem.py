@@ -35,12 +35,16 @@ from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.limits.limit import Limit
 from dualnav.kinematics.tasks.task import Task, TaskGroup
+from dualnav.kinematics.term_kernel import add_weighted_gram, assemble_terms, mirror_upper
+from dualnav.kinematics.term_plan import TermPlan
 
 FloatArray = NDArray[np.float64]
 _STRUCTURES = itertools.count()
+_NO_JACOBIANS = np.zeros((6, 0))  # for plans whose terms read no Jacobian
+_NO_JACOBIANS.flags.writeable = False  # as joint_jacobians(): one compiled signature
 
 
-def _consecutive(tasks: tuple[Task, ...]) -> list[tuple[tuple[Any, Task], list[Task]]]:
+def _consecutive(tasks: Sequence[Task]) -> list[tuple[tuple[Any, Task], list[Task]]]:
     """Runs of consecutive tasks sharing one ``make_group`` (keyed by it and the first task)."""
     runs: list[tuple[tuple[Any, Task], list[Task]]] = []
     for task in tasks:
@@ -56,54 +60,6 @@ def _consecutive(tasks: tuple[Task, ...]) -> list[tuple[tuple[Any, Task], list[T
 def _is_finite(value: Any) -> bool:
     """``math.isfinite`` for Python numbers (a tenth of numpy's cost), numpy's for the rest."""
     return math.isfinite(value) if isinstance(value, (int, float)) else bool(np.isfinite(value))
-
-
-@njit(cache=True)
-def add_weighted_gram(
-    A: FloatArray,
-    w: FloatArray,
-    b: FloatArray,
-    P: FloatArray,
-    c: FloatArray,
-    columns: NDArray[np.int64],
-) -> None:
-    r"""``P += A^T W A`` and ``c -= A^T W b`` in place, ``W = diag(w)``, row by row.
-
-    Each row contributes only on its nonzero columns (a fingertip's Jacobian row is
-    nonzero on its finger's joints, a posture row on one joint), so the cost is the sum of
-    the squared row supports, not ``rows * nv^2``. The upper triangle is accumulated and
-    mirrored: ``P`` is exactly symmetric.
-
-    Args:
-        A: the task Jacobian rows, ``(m, nv)``.
-        w: the row weights, ``(m,)``.
-        b: the target rates, ``(m,)``.
-        P: ``(nv, nv)``, updated.
-        c: ``(nv,)``, updated.
-        columns: scratch, ``(nv,)`` integers.
-    """
-    m, n = A.shape
-    for r in range(m):
-        support = 0
-        for j in range(n):
-            if A[r, j] != 0.0:
-                columns[support] = j
-                support += 1
-        weight, target = w[r], b[r]
-        if not math.isfinite(weight * target):  # as A^T W b would: the whole c is NaN
-            for j in range(n):
-                c[j] = math.nan
-            continue
-        for a in range(support):
-            ja = columns[a]
-            scaled = weight * A[r, ja]
-            c[ja] -= scaled * target
-            for k in range(a, support):
-                jb = columns[k]
-                P[ja, jb] += scaled * A[r, jb]
-    for i in range(n):
-        for j in range(i + 1, n):
-            P[j, i] = P[i, j]
 
 
 @njit(cache=True)
@@ -168,8 +124,8 @@ class IKProblem:
 
     Attributes:
         P: ``(nv, nv)``; c: ``(nv,)``; G: ``(m, nv)``; h: ``(m,)``; lb, ub: ``(nv,)``
-            (``-inf`` / ``inf`` where no limit bounds a joint). Overwritten or replaced by
-            every :meth:`assemble`: copy them to keep values.
+            (``-inf`` / ``inf`` where no limit bounds a joint). Overwritten by every
+            :meth:`assemble`: copy them to keep values.
         names: a name per bound (``nv`` lower, ``nv`` upper), then per row.
         hard_rows: ``(m,)``, rows kept exactly in the slack-relaxed problem.
         structure: a number that changes whenever the dimensions do.
@@ -178,29 +134,66 @@ class IKProblem:
     def __init__(self, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
         self.tasks = tuple(tasks)
         self.limits = tuple(limits)
-        self.groups: tuple[TaskGroup, ...] = tuple(
-            type(first).make_group(list(group)) for (_, first), group in _consecutive(self.tasks)
-        )
         self.structure = -1
-        self._task_sizes: tuple[int, ...] = ()
+        self._model: Any = None  # the model the plan and the groups were made for
+        self._task_sizes: tuple[int, ...] | None = None
         self._row_sizes: tuple[int, ...] = ()
-        self._damping: tuple[float, FloatArray] = (np.nan, np.zeros(0))
 
-    def _layout(self, configuration: Configuration, task_rows: list, limit_rows: list) -> None:
-        """Allocate the arrays for these row counts and name the bounds and rows."""
+    def _prepare(self, configuration: Configuration) -> None:
+        """Split the tasks and limits into compiled terms and Python ones, for this model."""
+        owners, terms = [], []
+        python_tasks = []
+        for task in self.tasks:
+            term = task.compiled_term(configuration)
+            if term is None:
+                python_tasks.append(task)
+            else:
+                owners.append(task)
+                terms.append(term)
+        self.groups: tuple[TaskGroup, ...] = tuple(
+            type(first).make_group(list(group)) for (_, first), group in _consecutive(python_tasks)
+        )
+        self._python_limits: list[tuple[int, Limit]] = []
+        limit_terms: list[tuple[int, Limit, Any]] = []
+        for index, limit in enumerate(self.limits):
+            term = limit.compiled_term(configuration)
+            if term is None:
+                self._python_limits.append((index, limit))
+            else:
+                limit_terms.append((index, limit, term))
+        self._compiled_rows = {index: term.rows for index, _, term in limit_terms}
+        self._limit_terms = limit_terms
+        self._task_owners, self._task_terms = owners, terms
+        self._model = configuration.model
+        self._task_sizes = None  # a new layout at the next assembly
+        self._uses_jacobians = any(
+            term.masks is not None for term in [*terms, *(term for *_, term in limit_terms)]
+        )
+
+    def _layout(self, configuration: Configuration, task_sizes: tuple, row_sizes: tuple) -> None:
+        """Allocate the arrays for these row counts, name the bounds and rows, lay out the plan."""
         nv = configuration.nv
-        self._task_sizes = tuple(rows[0].shape[0] for rows in task_rows)
-        self._row_sizes = tuple(0 if rows is None else rows[1].size for rows in limit_rows)
-        self.G = np.zeros((sum(self._row_sizes), nv))
+        self._task_sizes, self._row_sizes = task_sizes, row_sizes
+        starts = np.concatenate([[0], np.cumsum(row_sizes, dtype=np.int64)])
+        self._row_starts = starts
+        self.G = np.zeros((int(starts[-1]), nv))
         self.h = np.zeros(self.G.shape[0])
         self.P = np.zeros((nv, nv))
         self.c = np.zeros(nv)
+        self.lb = np.zeros(nv)
+        self.ub = np.zeros(nv)
         self._columns = np.zeros(nv, dtype=np.int64)  # add_weighted_gram's scratch
+        self.plan = TermPlan(
+            [*self._task_owners, *(limit for _, limit, _ in self._limit_terms)],
+            [*self._task_terms, *(term for *_, term in self._limit_terms)],
+            nv,
+            [0] * len(self._task_terms) + [int(starts[i]) for i, *_ in self._limit_terms],
+        )
         velocity_names = configuration.velocity_names()
         names = [f"velocity bound: {name} lower" for name in velocity_names]
         names += [f"velocity bound: {name} upper" for name in velocity_names]
         hard: list[bool] = []
-        for limit, size in zip(self.limits, self._row_sizes, strict=True):
+        for limit, size in zip(self.limits, row_sizes, strict=True):
             if size:
                 row_names = tuple(limit.row_names())
                 if not row_names:  # Limit's default: the rows are numbered
@@ -219,6 +212,10 @@ class IKProblem:
     def assemble(self, configuration: Configuration, dt: float, damping: float) -> None:
         r"""Evaluate every task and limit at ``configuration`` into the arrays.
 
+        The tasks and limits with a compiled term (every built-in one) are evaluated in one
+        call of :func:`~dualnav.kinematics.term_kernel.assemble_terms`; the others through
+        their Python methods, into the same arrays.
+
         Args:
             configuration: the current configuration (updated).
             dt: control step [s] (enters the position bounds and the barrier rows).
@@ -231,27 +228,68 @@ class IKProblem:
             raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
         if not (_is_finite(damping) and damping >= 0.0):
             raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
+        if configuration.model is not self._model:
+            self._prepare(configuration)
         task_rows, limit_rows = self._evaluate(configuration, dt)
-        if (
-            tuple(jacobian.shape[0] for jacobian, _, _ in task_rows) != self._task_sizes
-            or tuple(0 if r is None else r[1].size for r in limit_rows) != self._row_sizes
-        ):
-            self._layout(configuration, task_rows, limit_rows)
-        # P = mu I + sum_t J_t^T W_t J_t, c = -sum_t J_t^T W_t v*_t, group by group in place
-        np.copyto(self.P, self._damping_matrix(configuration.nv, damping))
-        self.c.fill(0.0)
+        task_sizes = tuple(jacobian.shape[0] for jacobian, _, _ in task_rows)
+        if limit_rows:
+            sizes = dict(self._compiled_rows)
+            sizes.update((index, 0 if r is None else r[1].size) for index, r in limit_rows)
+            row_sizes = tuple(sizes[index] for index in range(len(self.limits)))
+        else:
+            row_sizes = tuple(self._compiled_rows.get(i, 0) for i in range(len(self.limits)))
+        if task_sizes != self._task_sizes or row_sizes != self._row_sizes:
+            self._layout(configuration, task_sizes, row_sizes)
+        plan = self.plan
+        live = plan.live()
+        if live is None:
+            raise plan.size_error()
+        status, term = assemble_terms(
+            plan.layout,
+            plan.ints,
+            plan.consts,
+            live,
+            plan.masks,
+            configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS,
+            configuration.placements(),
+            configuration.q,
+            float(dt),
+            float(damping),
+            self.P,
+            self.c,
+            self.G,
+            self.h,
+            self.lb,
+            self.ub,
+            plan.values,
+            self._columns,
+        )
+        if status:
+            self._raise_failure(plan.owners[term], configuration, dt, status)
         for jacobian, target, weights in task_rows:
             add_weighted_gram(jacobian, weights, target, self.P, self.c, self._columns)
-        blocks = [rows for rows in limit_rows if rows is not None and rows[1].size]
-        if len(blocks) == 1:
-            self.G, self.h = blocks[0]
-        elif blocks:
-            self.G = np.concatenate([rows[0] for rows in blocks])
-            self.h = np.concatenate([rows[1] for rows in blocks])
-        self.lb, self.ub = self._bounds(configuration, dt)
+        mirror_upper(self.P)
+        for index, rows in limit_rows:
+            if rows is not None and rows[1].size:
+                start = self._row_starts[index]
+                self.G[start : start + rows[1].size] = rows[0]
+                self.h[start : start + rows[1].size] = rows[1]
+        self._bounds(configuration, dt)
+        plan.store(configuration)
+
+    @staticmethod
+    def _raise_failure(owner: Task | Limit, configuration: Configuration, dt: float, status: int):
+        """Re-evaluate a term the compiled call could not through its Python methods."""
+        if isinstance(owner, Task):
+            owner.compute_rows(configuration)  # raises the task's own error
+        else:
+            owner.compute_qp_inequalities(configuration, dt)
+        raise InvalidParameter(  # pragma: no cover - the Python methods raise first
+            f"{type(owner).__name__}: its compiled evaluation failed (status {status})"
+        )
 
     def _evaluate(self, configuration: Configuration, dt: float) -> tuple[list, list]:
-        """Every group's ``(J, v*, w)`` and every limit's rows, their shapes checked.
+        """The Python groups' ``(J, v*, w)`` and the Python limits' rows, shapes checked.
 
         Rows of the wrong shape are refused naming the task or limit: the cost's compiled
         loop indexes without bounds checks.
@@ -276,7 +314,7 @@ class IKProblem:
                 )
             task_rows.append((jacobian, target, weights))
         limit_rows = []
-        for limit in self.limits:
+        for index, limit in self._python_limits:
             rows = limit.compute_qp_inequalities(configuration, dt)
             if rows is not None:  # contiguous: solvers (DAQP) may read a strided array's buffer
                 rows = (
@@ -290,19 +328,13 @@ class IKProblem:
                     f"limit {limit.name!r}: rows of shape {rows[0].shape} and bounds of shape "
                     f"{rows[1].shape}: expected (m, {nv}) and (m,)"
                 )
-            limit_rows.append(rows)
+            limit_rows.append((index, rows))
         return task_rows, limit_rows
 
-    def _damping_matrix(self, nv: int, damping: float) -> FloatArray:
-        if self._damping[0] != damping or self._damping[1].shape != (nv, nv):
-            self._damping = (damping, damping * np.eye(nv))
-        return self._damping[1]
-
-    def _bounds(self, configuration: Configuration, dt: float) -> tuple[FloatArray, FloatArray]:
-        """The tightest of every limit's velocity bounds (shapes checked: compiled readers)."""
+    def _bounds(self, configuration: Configuration, dt: float) -> None:
+        """Tighten ``lb``, ``ub`` by the Python limits' velocity bounds (shapes checked)."""
         nv = configuration.nv
-        lb = ub = None
-        for limit in self.limits:
+        for _, limit in self._python_limits:
             bounds = limit.compute_qp_bounds(configuration, dt)
             if bounds is not None:
                 lower, upper = (
@@ -325,12 +357,8 @@ class IKProblem:
                         f"{np.flatnonzero(np.isnan(lower) | np.isnan(upper)).tolist()}: expected "
                         "numbers (or -inf / inf for no bound)"
                     )
-                lb = lower if lb is None else np.maximum(lb, lower)
-                ub = upper if ub is None else np.minimum(ub, upper)
-        if lb is None or ub is None:
-            infinite = np.full(configuration.nv, np.inf)
-            return -infinite, infinite
-        return lb, ub
+                np.maximum(self.lb, lower, out=self.lb)
+                np.minimum(self.ub, upper, out=self.ub)
 
     def slacks(self, x: FloatArray) -> FloatArray:
         """``[x - lb, ub - x, h - G x]``: every bound's and row's slack, in :attr:`names` order.

@@ -49,10 +49,19 @@ from dualnav.kinematics.limits.sector_functions import (
     PLANAR_SIGNED,
     sector_constraints_into,
 )
+from dualnav.kinematics.term_plan import FINGER_ROWS, CompiledTerm, bind_parameters, inherits
 from dualnav.kinematics.tracking import VersionCache
 
 FloatArray = NDArray[np.float64]
 CONSTRAINT_LABELS = ("d_max", "d_min", "angle")
+#: The methods whose arithmetic the compiled term replaces.
+_ARITHMETIC = (
+    "compute_qp_inequalities",
+    "compute_qp_bounds",
+    "compute_margins_and_jacobian",
+    "compute_margin_jacobian",
+    "_evaluate",
+)
 
 
 @njit(cache=True)
@@ -121,9 +130,12 @@ class FingerConstraint(BarrierLimit):
             )
         self.fingertips = tuple(fingertips)
         self.margin_fraction = float(margin_fraction)
-        self.offsets = np.concatenate(
+        self._offsets = np.concatenate(
             [safety_offsets(tip, margin_fraction) for tip in self.fingertips] or [np.zeros(0)]
         )
+        # one array the compiled term reads (term_plan.bind_parameters; FINGER_ROWS' order)
+        fields = [("_alpha", 1), ("_offsets", self._offsets.size)]
+        self.compiled_parameters = bind_parameters(self, fields)
         self._names = tuple(
             f"{self.name}: {tip.tip_frame} {label}"
             for tip in self.fingertips
@@ -187,9 +199,53 @@ class FingerConstraint(BarrierLimit):
                     tips.append(FingertipSector(frame, tip, fx, fy, center, *limits))
         return cls(tips, alpha=alpha, margin_fraction=margin_fraction)
 
+    @property
+    def offsets(self) -> FloatArray:
+        """The safety offsets ``m`` of the rows, ``(3 n,)``; set a number or ``3 n`` of them."""
+        return self._offsets
+
+    @offsets.setter
+    def offsets(self, offsets: float | FloatArray) -> None:
+        if "_offsets" not in self.__dict__:  # BarrierLimit.__init__'s default, replaced
+            return
+        values = np.asarray(offsets, dtype=float)
+        try:
+            values = np.broadcast_to(
+                values.reshape(-1) if values.size == 1 else values, self._offsets.shape
+            )
+        except ValueError:
+            raise InvalidParameter(
+                f"offsets of shape {np.shape(offsets)}: expected a number or "
+                f"{self._offsets.size} of them"
+            ) from None
+        self._offsets[...] = values
+
     def margin_names(self) -> tuple[str, ...]:
         """``"fingers: <tip> d_max"``, ``... d_min``, ``... angle`` for each fingertip."""
         return self._names
+
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """The barrier rows' term of :mod:`~dualnav.kinematics.term_kernel`.
+
+        For this class's arithmetic without custom constraint functions; its values are
+        kept as :meth:`_evaluate` keeps them.
+        """
+        if not inherits(self, FingerConstraint, _ARITHMETIC) or self._custom or not self.fingertips:
+            return None
+        tips, hands, mask = self.fingertip_set.indices(configuration)
+        center, half, half2, d_min2, d_max2, direction = self._sizes
+        return CompiledTerm(
+            FINGER_ROWS,
+            self.compiled_parameters.size,
+            ints=np.concatenate([tips, hands, self._kinds]),
+            consts=np.concatenate(
+                [self.fingertip_set.bases.reshape(-1), center, half, half2, d_min2, d_max2]
+                + [direction.reshape(-1)]
+            ),
+            masks=mask,
+            rows=3 * len(self.fingertips),
+            store_values=self._values.put,
+        )
 
     def compute_positions(self, configuration: Configuration) -> FloatArray:
         """Each fingertip's position in its hand's frame rotated to ``[f_x; f_y; f_n]``, ``(n, 3)``.

@@ -28,11 +28,18 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.limits.limit import Limit
+from dualnav.kinematics.term_plan import JOINT_BOUNDS, CompiledTerm, bind_parameters, inherits
 
 FloatArray = NDArray[np.float64]
 
 #: Limits beyond this magnitude are treated as absent (URDF "no limit" is often +-1.8e308).
 UNLIMITED = 1e30
+
+
+def _checked_position_gain(gain: float) -> float:
+    if not (np.isfinite(gain) and 0.0 < gain <= 1.0):
+        raise InvalidParameter(f"position_gain = {gain!r}: expected a value in (0, 1]")
+    return float(gain)
 
 
 class JointLimits(Limit):
@@ -56,9 +63,7 @@ class JointLimits(Limit):
         velocity_limit: float | FloatArray | None = None,
         position_gain: float = 1.0,
     ) -> None:
-        if not (np.isfinite(position_gain) and 0.0 < position_gain <= 1.0):
-            raise InvalidParameter(f"position_gain = {position_gain!r}: expected a value in (0, 1]")
-        self.position_gain = float(position_gain)
+        self._position_gain = np.array([_checked_position_gain(position_gain)])
         vmax = (
             np.array(model.velocityLimit, dtype=float)
             if velocity_limit is None
@@ -67,7 +72,7 @@ class JointLimits(Limit):
         if vmax.shape != (model.nv,) or np.any(np.isnan(vmax)):
             raise InvalidParameter(f"velocity_limit {velocity_limit!r}: expected (nv,) numbers")
         vmax[(vmax <= 0.0) | (vmax > UNLIMITED)] = np.inf
-        self.velocity_limit = vmax
+        self._velocity_limit = vmax
         idx_q, idx_v, names = [], [], []
         for joint_id in range(1, model.njoints):
             joint = model.joints[joint_id]
@@ -98,9 +103,35 @@ class JointLimits(Limit):
         self._finite_limits = np.where(np.isfinite(self._limits), self._limits, 0.0)
         self._inward = np.concatenate([np.ones(count), -np.ones(count)])
         self._vmax2 = np.concatenate([vmax[self.idx_v], vmax[self.idx_v]])
+        # one array the compiled term reads (term_plan.bind_parameters; JOINT_BOUNDS' order)
+        fields = [("_position_gain", 1), ("_velocity_limit", model.nv), ("_vmax2", 2 * count)]
+        self.compiled_parameters = bind_parameters(self, fields)
         self._margin_names = tuple(
             [f"{self.name}: {n} lower" for n in names] + [f"{self.name}: {n} upper" for n in names]
         )
+
+    @property
+    def position_gain(self) -> float:
+        r"""``\kappa`` in (0, 1]: the fraction of the distance to a limit allowed in one step."""
+        return float(self._position_gain[0])
+
+    @position_gain.setter
+    def position_gain(self, gain: float) -> None:
+        self._position_gain[0] = _checked_position_gain(gain)
+
+    @property
+    def velocity_limit(self) -> FloatArray:
+        r"""``\dot q_{\max}`` [rad/s or m/s], ``(nv,)`` (``inf``: unlimited); set it in place."""
+        return self._velocity_limit
+
+    @velocity_limit.setter
+    def velocity_limit(self, limit: float | FloatArray) -> None:
+        vmax = np.array(np.broadcast_to(np.asarray(limit, dtype=float), self._velocity_limit.shape))
+        if np.any(np.isnan(vmax)):
+            raise InvalidParameter(f"velocity_limit {limit!r}: expected (nv,) numbers")
+        vmax[(vmax <= 0.0) | (vmax > UNLIMITED)] = np.inf
+        self._velocity_limit[...] = vmax
+        self._vmax2[...] = np.concatenate([vmax[self.idx_v], vmax[self.idx_v]])
 
     def compute_qp_bounds(
         self, configuration: Configuration, dt: float
@@ -130,6 +161,20 @@ class JointLimits(Limit):
             ub,
         )
         return lb, ub
+
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """The bounds' term of :mod:`~dualnav.kinematics.term_kernel` (this class only)."""
+        arithmetic = ("compute_qp_bounds", "compute_qp_inequalities")
+        if not inherits(self, JointLimits, arithmetic) or self.velocity_limit.shape != (
+            configuration.nv,
+        ):  # another model's limits: the Python method refuses them by name
+            return None
+        return CompiledTerm(
+            JOINT_BOUNDS,
+            self.compiled_parameters.size,
+            ints=np.concatenate([self._idx_q2, self._idx_v2]),
+            consts=np.concatenate([self._limits, self._finite_limits, self._inward]),
+        )
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:
         """``[q - q_min, q_max - q]`` for the bounded joints [rad or m] (``inf`` if unlimited)."""

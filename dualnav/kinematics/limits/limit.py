@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -34,6 +35,9 @@ from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
+
+if TYPE_CHECKING:
+    from dualnav.kinematics.term_plan import CompiledTerm
 
 FloatArray = NDArray[np.float64]
 
@@ -106,6 +110,15 @@ class Limit(ABC):
         """One name per row of :meth:`compute_qp_inequalities`."""
         return ()
 
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """This limit for the QP's compiled assembly (:mod:`~dualnav.kinematics.term_plan`).
+
+        ``None`` (this default): the QP calls :meth:`compute_qp_bounds` and
+        :meth:`compute_qp_inequalities` at every tick. A built-in limit returns its term
+        (bounds, or a fixed number of rows), for its own class only, once per model.
+        """
+        return None
+
     @abstractmethod
     def compute_margins(self, configuration: Configuration) -> FloatArray:
         """Quantities that must stay ``>= 0``, shape ``(p,)``."""
@@ -113,6 +126,12 @@ class Limit(ABC):
     @abstractmethod
     def margin_names(self) -> tuple[str, ...]:
         """One name per margin, naming the constraint (finger, bound, hand pair)."""
+
+
+def _checked_alpha(alpha: float) -> float:
+    if not (np.isfinite(alpha) and 0.0 < alpha <= 1.0):
+        raise InvalidParameter(f"barrier alpha = {alpha!r}: expected a value in (0, 1]")
+    return float(alpha)
 
 
 class BarrierLimit(Limit):
@@ -133,10 +152,17 @@ class BarrierLimit(Limit):
     hard = False
 
     def __init__(self, alpha: float = 0.5) -> None:
-        if not (np.isfinite(alpha) and 0.0 < alpha <= 1.0):
-            raise InvalidParameter(f"barrier alpha = {alpha!r}: expected a value in (0, 1]")
-        self.alpha = float(alpha)
+        self._alpha = np.array([_checked_alpha(alpha)])
         self.offsets: FloatArray | float = 0.0
+
+    @property
+    def alpha(self) -> float:
+        r"""The barrier rate ``\alpha`` in (0, 1]."""
+        return float(self._alpha[0])
+
+    @alpha.setter
+    def alpha(self, alpha: float) -> None:
+        self._alpha[0] = _checked_alpha(alpha)
 
     @abstractmethod
     def compute_margin_jacobian(self, configuration: Configuration) -> FloatArray:

@@ -26,8 +26,18 @@ from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.fingertip_states import FingertipSet
 from dualnav.kinematics.tasks.task import Task, TaskGroup
+from dualnav.kinematics.term_plan import FINGERTIPS, CompiledTerm, bind_parameters, inherits
 
 FloatArray = NDArray[np.float64]
+#: The methods whose arithmetic the compiled term replaces (a subclass overriding one of
+#: them is evaluated through its Python methods).
+_ARITHMETIC = (
+    "compute_rows",
+    "compute_value",
+    "compute_error",
+    "compute_jacobian",
+    "compute_target_velocity",
+)
 
 
 class FingertipTasks(Task):
@@ -60,7 +70,23 @@ class FingertipTasks(Task):
         self.fingertips = FingertipSet.shared(
             hand_frames, tip_frames, None if bases is None else np.asarray(bases, dtype=float)
         )
-        self.references: FloatArray | None = None
+        # [referenced, r_ref (3 N)]: NaN rows, and all when none, hold no reference
+        self._references = np.full(1 + 3 * count, np.nan)
+        self._references[0] = 0.0
+        # one array the compiled term reads (term_plan.bind_parameters; FINGERTIPS' order)
+        fields = [("_cost", 3 * count), ("_feedforward", 3 * count), ("_gain", 1)]
+        self.compiled_parameters = bind_parameters(self, [*fields, ("_references", 3 * count + 1)])
+        self.references = references
+
+    @property
+    def references(self) -> FloatArray | None:
+        """``r^{ref}`` [m], ``(3 N,)`` with ``NaN`` on the rows without one; ``None``: none."""
+        return self._references[1:] if self._references[0] else None
+
+    @references.setter
+    def references(self, references: ArrayLike | None) -> None:
+        count = self.count
+        refs = np.full(3 * count, np.nan)
         if references is not None:
             refs = np.array(references, dtype=float).reshape(-1)
             if refs.shape != (3 * count,) or np.any(np.isinf(refs)):
@@ -68,9 +94,9 @@ class FingertipTasks(Task):
                     f"fingertip references {references!r}: expected ({count}, 3) finite "
                     "numbers or NaN (no reference) [m]"
                 )
-            if not np.all(np.isnan(refs)):
-                self.references = refs
-        self._referenced = None if self.references is None else ~np.isnan(self.references)
+        self._references[1:] = refs
+        self._references[0] = 0.0 if np.all(np.isnan(refs)) else 1.0
+        self._referenced = None if self.references is None else ~np.isnan(refs)
 
     @property
     def count(self) -> int:
@@ -100,6 +126,20 @@ class FingertipTasks(Task):
         if self.references is None:
             return self._feedforward.copy()
         return self._feedforward - self.gain * self.compute_error(configuration)
+
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """The fingertips' term of :mod:`~dualnav.kinematics.term_kernel` (this class only)."""
+        if not inherits(self, FingertipTasks, _ARITHMETIC):
+            return None
+        fingertips = self.fingertips
+        tips, hands, mask = fingertips.indices(configuration)
+        return CompiledTerm(
+            FINGERTIPS,
+            self.compiled_parameters.size,
+            ints=np.concatenate([tips, hands]),
+            consts=fingertips.bases.reshape(-1),
+            masks=mask,
+        )
 
     @classmethod
     def make_group(cls, tasks: Sequence[Task]) -> TaskGroup:

@@ -23,6 +23,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
+from dualnav.kinematics.agent_states import Plane, PlaneAxes, plane_axes
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.task import Task, TaskGroup
 from dualnav.kinematics.tracking import FrameIndices
@@ -147,3 +148,32 @@ class HandFrameTaskGroup(TaskGroup):
             maps, frames, masks, configuration.joint_jacobians(), configuration.placements(), rows
         )
         return rows, np.concatenate([part[1] for part in parts])
+
+
+class WorkPlaneViews:
+    """A task's work plane kept as four views of its ``compiled_parameters``.
+
+    :meth:`_plane_fields` gives the fields for
+    :func:`~dualnav.kinematics.term_plan.bind_parameters` (origin, x, y, z axes);
+    :meth:`_bind_plane` then makes :attr:`plane` of the views. Setting :attr:`plane`
+    validates the new plane and writes it in place.
+    """
+
+    _plane: PlaneAxes
+
+    def _plane_fields(self, plane: Plane) -> list[tuple[str, int]]:
+        self._plane_origin, self._plane_x, self._plane_y, self._plane_z = plane_axes(plane)
+        return [("_plane_origin", 3), ("_plane_x", 3), ("_plane_y", 3), ("_plane_z", 3)]
+
+    def _bind_plane(self) -> None:
+        self._plane = PlaneAxes(self._plane_origin, self._plane_x, self._plane_y, self._plane_z)
+
+    @property
+    def plane(self) -> PlaneAxes:
+        """The work plane (validated origin and axes, each ``(3,)``)."""
+        return self._plane
+
+    @plane.setter
+    def plane(self, plane: Plane) -> None:
+        for view, value in zip(self._plane, plane_axes(plane), strict=True):
+            view[...] = value

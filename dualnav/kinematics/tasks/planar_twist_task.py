@@ -16,14 +16,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.kinematics.agent_states import Plane, hand_state_rows, plane_axes, unit_vector
+from dualnav.kinematics.agent_states import Plane, hand_state_rows, unit_vector
 from dualnav.kinematics.configuration import Configuration, Frame
-from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask
+from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask, WorkPlaneViews
+from dualnav.kinematics.term_plan import HAND_TWIST, CompiledTerm, bind_parameters, inherits
 
 FloatArray = NDArray[np.float64]
 
 
-class PlanarTwistTask(HandFrameTask):
+class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
     r"""Track a planar velocity ``[\dot x, \dot y, \dot\theta]`` of a hand in the work plane.
 
     A pure velocity task: it holds no position reference, so its error is zero and only the
@@ -47,12 +48,25 @@ class PlanarTwistTask(HandFrameTask):
     ) -> None:
         super().__init__(3, [position_cost, position_cost, orientation_cost], gain=0.0)
         self.hand_frame = hand_frame
-        self.heading_axis = unit_vector(heading_axis, "heading_axis")
-        self.plane = plane_axes(plane)  # validated once, not on every tick
+        self._heading_axis = unit_vector(heading_axis, "heading_axis")
         self._command: tuple[float, float] | None = (0.0, 0.0)
+        self._command_numbers = np.array([1.0, 0.0, 0.0])  # [commanded, u, omega]
+        # one array the compiled term reads (term_plan.bind_parameters; HAND_TWIST's order)
+        fields = [("_cost", 3), ("_command_numbers", 3), ("_feedforward", 3), ("_heading_axis", 3)]
+        self.compiled_parameters = bind_parameters(self, fields + self._plane_fields(plane))
+        self._bind_plane()
         # the last measurement, keyed by the configuration's version: the controller reads
         # the hand state and the QP its rows from one evaluation per tick
         self._measured: tuple[int, FloatArray, FloatArray] = (-1, np.zeros(3), np.zeros((3, 6)))
+
+    @property
+    def heading_axis(self) -> FloatArray:
+        """The heading axis ``a_H`` in the hand frame, a unit vector ``(3,)``."""
+        return self._heading_axis
+
+    @heading_axis.setter
+    def heading_axis(self, axis: FloatArray) -> None:
+        self._heading_axis[...] = unit_vector(axis, "heading_axis")
 
     def set_unicycle_command(self, u: float, omega: float) -> None:
         r"""Set the command: speed ``u`` [m/s] along the heading, turn rate ``\omega`` [rad/s]."""
@@ -65,11 +79,25 @@ class PlanarTwistTask(HandFrameTask):
                 f"unicycle command (u={u!r}, omega={omega!r}): expected finite numbers"
             )
         self._command = command
+        self._command_numbers[:] = (1.0, *command)
 
     def set_feedforward(self, velocity: FloatArray) -> None:
         r"""Set ``[\dot x, \dot y, \dot\theta]`` [m/s, m/s, rad/s] ; replaces the command."""
         super().set_feedforward(velocity)
         self._command = None
+        self._command_numbers[:] = 0.0
+
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """The hand-twist term of :mod:`~dualnav.kinematics.term_kernel` (this class only)."""
+        if not inherits(self, PlanarTwistTask, ("compute_rows", "compute_frame_rows", "_measure")):
+            return None
+        frame = configuration.get_frame_id(self.hand_frame)
+        return CompiledTerm(
+            HAND_TWIST,
+            self.compiled_parameters.size,
+            ints=np.array([frame], dtype=np.int64),
+            masks=configuration.support_mask(frame)[None],
+        )
 
     def compute_error(self, configuration: Configuration) -> FloatArray:
         """Zero, shape ``(3,)``: the task tracks a velocity, not a pose."""

@@ -20,12 +20,13 @@ from dualnav.kinematics.agent_states import (
     unit_vector,
 )
 from dualnav.kinematics.configuration import Configuration, Frame
-from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask
+from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask, WorkPlaneViews
+from dualnav.kinematics.term_plan import PLANE_HOLD, CompiledTerm, bind_parameters, inherits
 
 FloatArray = NDArray[np.float64]
 
 
-class PlaneHoldTask(HandFrameTask):
+class PlaneHoldTask(WorkPlaneViews, HandFrameTask):
     r"""Keep a hand's height and tilt at reference values.
 
     Args:
@@ -53,9 +54,33 @@ class PlaneHoldTask(HandFrameTask):
         if not np.isfinite(height):
             raise InvalidParameter(f"height = {height!r}: expected a finite value [m]")
         self.hand_frame = hand_frame
-        self.plane = plane_axes(plane)  # validated once, not on every tick
-        self.height = float(height)
-        self.normal_in_hand = unit_vector(normal_in_hand, "normal_in_hand")
+        self._height = np.array([float(height)])
+        self._normal_in_hand = unit_vector(normal_in_hand, "normal_in_hand")
+        # one array the compiled term reads (term_plan.bind_parameters; PLANE_HOLD's order)
+        fields = [("_cost", 3), ("_feedforward", 3), ("_gain", 1), ("_height", 1)]
+        fields += self._plane_fields(plane) + [("_normal_in_hand", 3)]
+        self.compiled_parameters = bind_parameters(self, fields)
+        self._bind_plane()
+
+    @property
+    def height(self) -> float:
+        """The reference height ``z_{ref}`` [m]."""
+        return float(self._height[0])
+
+    @height.setter
+    def height(self, height: float) -> None:
+        if not np.isfinite(height):
+            raise InvalidParameter(f"height = {height!r}: expected a finite value [m]")
+        self._height[0] = height
+
+    @property
+    def normal_in_hand(self) -> FloatArray:
+        """The reference ``b_{ref}``, a unit vector ``(3,)`` in the hand frame."""
+        return self._normal_in_hand
+
+    @normal_in_hand.setter
+    def normal_in_hand(self, normal: FloatArray) -> None:
+        self._normal_in_hand[...] = unit_vector(normal, "normal_in_hand")
 
     @classmethod
     def from_configuration(
@@ -84,3 +109,15 @@ class PlaneHoldTask(HandFrameTask):
         )
         value[0] -= self.height
         return rows, self._feedforward - self.gain * value
+
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """The plane-hold term of :mod:`~dualnav.kinematics.term_kernel` (this class only)."""
+        if not inherits(self, PlaneHoldTask, ("compute_rows", "compute_frame_rows")):
+            return None
+        frame = configuration.get_frame_id(self.hand_frame)
+        return CompiledTerm(
+            PLANE_HOLD,
+            self.compiled_parameters.size,
+            ints=np.array([frame], dtype=np.int64),
+            masks=configuration.support_mask(frame)[None],
+        )

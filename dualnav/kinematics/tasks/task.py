@@ -20,12 +20,16 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
+
+if TYPE_CHECKING:
+    from dualnav.kinematics.term_plan import CompiledTerm
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +47,12 @@ def _as_weights(
     return weights
 
 
+def _checked_gain(gain: float) -> float:
+    if not (np.isfinite(gain) and gain >= 0.0):
+        raise InvalidParameter(f"gain = {gain!r}: expected a finite value >= 0 [1/s]")
+    return float(gain)
+
+
 class Task(ABC):
     r"""A velocity-level task: cost ``w\,\|J\dot q - v^*\|^2``.
 
@@ -56,11 +66,28 @@ class Task(ABC):
         self, dimension: int, cost: float | FloatArray | Sequence[float], gain: float = 1.0
     ) -> None:
         self.dimension = int(dimension)
-        self.cost = _as_weights(cost, self.dimension, f"{type(self).__name__} cost")
-        if not (np.isfinite(gain) and gain >= 0.0):
-            raise InvalidParameter(f"gain = {gain!r}: expected a finite value >= 0 [1/s]")
-        self.gain = float(gain)
+        self._cost = _as_weights(cost, self.dimension, f"{type(self).__name__} cost")
+        self._gain = np.array([_checked_gain(gain)])
         self._feedforward = np.zeros(self.dimension)
+
+    @property
+    def cost(self) -> FloatArray:
+        """The weight per row ``w``, shape ``(k,)``; set it to a number or ``k`` of them."""
+        return self._cost
+
+    @cost.setter
+    def cost(self, cost: float | FloatArray | Sequence[float]) -> None:
+        # in place: a compiled term reads this array (dualnav.kinematics.term_plan)
+        self._cost[...] = _as_weights(cost, self.dimension, f"{type(self).__name__} cost")
+
+    @property
+    def gain(self) -> float:
+        """The proportional gain ``K`` on the task error [1/s]."""
+        return float(self._gain[0])
+
+    @gain.setter
+    def gain(self, gain: float) -> None:
+        self._gain[0] = _checked_gain(gain)
 
     @abstractmethod
     def compute_error(self, configuration: Configuration) -> FloatArray:
@@ -102,6 +129,15 @@ class Task(ABC):
         jacobian, target = self.compute_rows(configuration)
         weighted = jacobian.T * self.cost
         return weighted @ jacobian, -weighted @ target
+
+    def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
+        """This task for the QP's compiled assembly (:mod:`~dualnav.kinematics.term_plan`).
+
+        ``None`` (this default): the QP calls :meth:`compute_rows` at every tick. Built-in
+        tasks return their term, for their own class only (a subclass may have changed
+        the arithmetic), called once per model.
+        """
+        return None
 
     @classmethod
     def make_group(cls, tasks: Sequence[Task]) -> TaskGroup:

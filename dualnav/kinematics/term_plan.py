@@ -1,0 +1,183 @@
+r"""Tasks and limits as compiled terms: a kind code and its numbers (EQUATIONS.md §D.3).
+
+A built-in task or limit describes itself for the QP with
+:meth:`~dualnav.kinematics.tasks.Task.compiled_term` (and the same method of
+:class:`~dualnav.kinematics.limits.limit.Limit`): a :class:`CompiledTerm` holding its kind
+(one of the codes below), the integers and the joint masks fixed once its model is known
+(frame indices, the joints moving each frame) and the size of its *parameters*: the numbers
+that may change between ticks (weights, targets, gains, axes), which the task or limit keeps
+in one array, ``compiled_parameters``, in the order its kind's compiled code reads them
+(:func:`bind_parameters`: its attributes are views of that array, so every change made
+through them is read at the next tick, and nothing is gathered per task).
+:class:`TermPlan` lays the terms of one problem out back to back for
+:func:`~dualnav.kinematics.term_kernel.assemble_terms`, which evaluates them all in one
+call. A task or limit without a compiled term (``None``: every custom one,
+and a built-in one whose subclass may have changed its arithmetic) is evaluated through its
+Python methods, into the same arrays.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dualnav.errors import InvalidParameter
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Kind codes of the compiled terms (:mod:`~dualnav.kinematics.term_kernel`).
+HAND_TWIST, PLANE_HOLD, FINGERTIPS, POSTURE, JOINT_BOUNDS, FINGER_ROWS = range(1, 7)
+#: Statuses of a compiled evaluation.
+OK, HEADING_UNDEFINED = 0, 1
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledTerm:
+    """A task's or limit's description for the compiled assembly.
+
+    Attributes:
+        kind: its kind code.
+        live_size: the size of its owner's ``compiled_parameters``.
+        ints: its integers (frame indices, joint indices).
+        consts: its constants.
+        masks: its joint masks, ``(k, nv)``.
+        rows: a limit's number of rows of ``G``.
+        store_values: a limit's function receiving its constraint values ``(rows,)`` after
+            each assembly (its cache of margins), or ``None``.
+    """
+
+    kind: int
+    live_size: int
+    ints: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    consts: FloatArray = field(default_factory=lambda: np.zeros(0))
+    masks: FloatArray | None = None
+    rows: int = 0
+    store_values: Callable[[Any, FloatArray], None] | None = None
+
+
+class TermPlan:
+    """The compiled terms of one problem's tasks and limits, laid out for one model.
+
+    Args:
+        owners: the tasks and limits with a compiled term, in their QP order (tasks first).
+        terms: their terms.
+        nv: the model's number of velocity coordinates.
+        row_starts: each term's first row in ``G`` (0 for tasks).
+    """
+
+    def __init__(
+        self,
+        owners: Sequence[Any],
+        terms: Sequence[CompiledTerm],
+        nv: int,
+        row_starts: Sequence[int],
+    ) -> None:
+        self.owners = tuple(owners)
+        self.terms = tuple(terms)
+        count = len(self.terms)
+        # one row per term with the starts of its slices, and a last one with the ends
+        self.layout = np.zeros((count + 1, 8), dtype=np.int64)
+        ints, consts, masks, sizes = [], [], [], []
+        starts = np.zeros(6, dtype=np.int64)  # ints, consts, live, masks, (rows), values
+        for t, term in enumerate(self.terms):
+            term_masks = np.zeros((0, nv)) if term.masks is None else term.masks
+            self.layout[t] = (
+                term.kind,
+                starts[0],
+                starts[1],
+                starts[2],
+                starts[3],
+                row_starts[t],
+                term.rows,
+                starts[5],
+            )
+            starts += (
+                term.ints.size,
+                term.consts.size,
+                term.live_size,
+                term_masks.shape[0],
+                0,
+                term.rows if term.store_values is not None else 0,
+            )
+            ints.append(np.asarray(term.ints, dtype=np.int64))
+            consts.append(np.asarray(term.consts, dtype=float))
+            masks.append(np.asarray(term_masks, dtype=float).reshape(-1, nv))
+            sizes.append(term.live_size)
+        self.layout[count] = (0, starts[0], starts[1], starts[2], starts[3], 0, 0, starts[5])
+        self.ints = np.ascontiguousarray(np.concatenate(ints or [np.zeros(0, np.int64)]))
+        self.consts = np.ascontiguousarray(np.concatenate(consts or [np.zeros(0)]))
+        self.masks = np.ascontiguousarray(np.concatenate(masks or [np.zeros((0, nv))]))
+        self.values = np.zeros(int(starts[5]))
+        self.live_size = int(starts[2])
+        self._sizes = sizes
+        self._stores = [
+            (term.store_values, int(self.layout[t, 7]), term.rows)
+            for t, term in enumerate(self.terms)
+            if term.store_values is not None
+        ]
+
+    def live(self) -> FloatArray | None:
+        """Every owner's ``compiled_parameters``, back to back, ``(live_size,)``.
+
+        ``None`` when one is not of its term's size (:meth:`size_error` names it).
+        """
+        owners = self.owners
+        if not owners:
+            return np.zeros(0)
+        values = np.concatenate([owner.compiled_parameters for owner in owners])
+        return values if values.size == self.live_size else None
+
+    def size_error(self) -> InvalidParameter:
+        """The error naming the first owner whose parameters are not of its term's size."""
+        for owner, size in zip(self.owners, self._sizes, strict=True):
+            got = np.shape(owner.compiled_parameters)
+            if got != (size,):
+                return InvalidParameter(
+                    f"{type(owner).__name__}: its compiled parameters have shape {got}: "
+                    f"expected ({size},) (the numbers of its compiled term)"
+                )
+        return InvalidParameter(f"compiled parameters: expected {self.live_size} numbers in all")
+
+    def store(self, configuration: Any) -> None:
+        """Hand each limit that keeps them its constraint values from the last assembly."""
+        for store, start, rows in self._stores:
+            store(configuration, self.values[start : start + rows].copy())
+
+
+def bind_parameters(owner: Any, fields: Sequence[tuple[str, int]]) -> FloatArray:
+    """One array of an owner's numbers; each named attribute becomes a view of it.
+
+    Args:
+        owner: a task or limit.
+        fields: ``(attribute, size)`` in the order of its kind's parameters; each attribute
+            holds an array (or number) of that size, copied in.
+
+    Returns:
+        The array, to keep as ``owner.compiled_parameters``. The owner must then change
+        these attributes in place only (their properties' setters do).
+    """
+    parameters = np.empty(sum(size for _, size in fields))
+    start = 0
+    for name, size in fields:
+        view = parameters[start : start + size]
+        view[...] = np.asarray(getattr(owner, name), dtype=float).reshape(size)
+        setattr(owner, name, view)
+        start += size
+    return parameters
+
+
+def inherits(owner: Any, base: type, names: Sequence[str]) -> bool:
+    """Whether ``owner`` evaluates ``names`` as ``base`` does.
+
+    Not overridden by its class (a subclass adding only constructors keeps the compiled
+    term) nor on the instance.
+    """
+    cls = type(owner)
+    return isinstance(owner, base) and all(
+        getattr(cls, name) is getattr(base, name) and name not in owner.__dict__ for name in names
+    )
