@@ -35,7 +35,11 @@ def python_twin(item):
     base = type(item)
     name = "compute_rows" if isinstance(item, Task) else "compute_qp_inequalities"
     original = getattr(base, name)
-    item.__class__ = type(f"Python{base.__name__}", (base,), {name: original})
+
+    def method(self, *args):
+        return original(self, *args)
+
+    item.__class__ = type(f"Python{base.__name__}", (base,), {name: method})
     return item
 
 
@@ -83,6 +87,8 @@ def test_the_compiled_assembly_is_the_python_methods_one(case):
     problem = IKProblem(built_in.tasks, built_in.limits)
     problem.assemble(built_in.configuration, DT, 1e-6)
     assert len(problem.plan.owners) == len(built_in.tasks) + 2  # + joint limits and fingers
+    twin_problem = assembled(twins.configuration, twins.tasks, twins.limits)
+    assert not twin_problem.plan.owners  # every twin through its Python methods
     rng = np.random.default_rng(11)
     for _ in range(6):
         q = case.random_q(rng, 0.15)
@@ -169,10 +175,13 @@ def test_parameters_changed_through_attributes_reach_the_compiled_terms():
         lambda s: setattr(s.limits[1], "alpha", 0.2),
         lambda s: setattr(s.limits[1], "offsets", 1e-4),
     ]
-    for change in changes:
+    for number, change in enumerate(changes):
         change(built_in)
         change(twins)
-        check()
+        try:
+            check()
+        except AssertionError as exc:
+            raise AssertionError(f"after change {number}: {exc}") from None
 
 
 def test_an_undefined_heading_raises_the_tasks_own_error():
@@ -262,3 +271,43 @@ def test_a_posture_task_on_a_free_flyer_model_keeps_its_python_methods():
     jacobian, target = posture.compute_rows(configuration)
     assert np.allclose(problem.P, 0.2 * jacobian.T @ jacobian + 1e-6 * np.eye(model.nv))
     assert np.allclose(problem.c, -0.2 * jacobian.T @ target)
+
+
+@pytest.mark.parametrize("case", INLINE_CASES, ids=[c.name for c in INLINE_CASES])
+def test_the_finger_margins_at_a_new_state_are_the_python_evaluations(case):
+    """The safety step's margins at each candidate: one compiled call, same values."""
+    stack = make_stack(case, inline_start(case.model))
+    limit = stack.limits[1]
+    configuration = stack.configuration
+    rng = np.random.default_rng(5)
+    for _ in range(8):
+        configuration.update(case.random_q(rng, 0.3))
+        margins = limit.compute_margins(configuration)  # compiled: nothing cached yet
+        expected = limit._evaluate(configuration, jacobian=False)[0]
+        assert np.array_equal(margins, expected)
+        assert np.array_equal(limit.compute_margins(configuration), margins)  # cached copy
+
+
+def test_the_hand_states_measured_at_once_are_each_tasks_own():
+    from dualnav.kinematics.tasks.planar_twist_task import HandStates
+
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    configuration = stack.configuration
+    states = HandStates(stack.twists)
+    other = make_stack(case, configuration.q).twists[0]
+    base = type(other)
+    other.__class__ = type(
+        "Measured", (base,), {"compute_value": lambda s, c: base.compute_value(s, c)}
+    )
+    assert not HandStates([other])._compiled and states._compiled
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        configuration.update(case.random_q(rng, 0.3))
+        expected = np.array([task.compute_value(configuration) for task in stack.twists])
+        assert np.array_equal(states.measure(configuration), expected)
+    stack.twists[1].heading_axis = (
+        configuration.get_frame_rotation(stack.twists[1].hand_frame).T @ stack.twists[1].plane.z
+    )
+    with pytest.raises(InvalidParameter, match="normal to the work plane"):
+        states.measure(configuration)

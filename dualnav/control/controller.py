@@ -56,6 +56,7 @@ from dualnav.kinematics import (
     plane_axes,
     solve_ik,
 )
+from dualnav.kinematics.tasks.planar_twist_task import HandStates
 from dualnav.robot_models import Robot
 
 __all__ = ["Controller", "FingerAgent", "Tick"]  # FingerAgent: built in control.agents
@@ -165,6 +166,7 @@ class Controller:
             )
             for h in self.hands
         ]
+        self._hand_states = HandStates(self.twist_tasks)
         self._build_hand_law()
         self._build_fingers()
         self._finger_dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
@@ -264,7 +266,7 @@ class Controller:
     def measure_hands(self, configuration: Configuration) -> np.ndarray:
         """Each hand's ``(x, y, theta)`` in the work plane (§D.1), shape ``(H, 3)``."""
         # the twist task's measurement: its QP rows come from the same evaluation
-        return np.array([task.compute_value(configuration) for task in self.twist_tasks])
+        return self._hand_states.measure(configuration)
 
     def measure_fingers(self, configuration: Configuration) -> np.ndarray:
         """Fingertips relative to their hands (finger plane, or hand frame for 3-D), ``(F, 3)``."""

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
-from dualnav.kinematics.fingertip_states import FingertipSet
+from dualnav.kinematics.fingertip_states import FingertipSet, relative_states
 from dualnav.kinematics.limits.fingertip_sets import (
     FingertipCone,
     FingertipSector,
@@ -102,6 +102,42 @@ def set_margins(
         else:
             theta2 = half2[i] - values[3 * i + 2]
             out[i, 2] = half[i] - math.sqrt(theta2 if not theta2 < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def constraint_values(
+    placements: FloatArray,
+    tips: NDArray[np.int64],
+    hands: NDArray[np.int64],
+    bases: FloatArray,
+    kinds: NDArray[np.int64],
+    sizes: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    out: FloatArray,
+) -> None:
+    """The values ``c_1, c_2, c_3`` of every fingertip from the frame placements, ``(3 N,)``.
+
+    As :meth:`FingerConstraint.compute_margins` (the fingertips' positions of
+    :func:`~dualnav.kinematics.fingertip_states.relative_states`, then
+    :func:`~dualnav.kinematics.limits.sector_functions.sector_constraints_into`), in one
+    compiled call: the safety step evaluates them at every candidate configuration.
+    """
+    count = tips.shape[0]
+    local, to_local = np.empty((count, 3)), np.empty((count, 3, 3))
+    relative_states(placements, tips, hands, bases, local, to_local, np.empty((count, 3)))
+    center, half, half2, d_min2, d_max2, direction = sizes
+    sector_constraints_into(
+        local,
+        kinds,
+        center,
+        half,
+        half2,
+        d_min2,
+        d_max2,
+        direction,
+        False,
+        out.reshape((count, 3)),
+        np.empty((0, 3, 3)),
+    )
 
 
 class FingerConstraint(BarrierLimit):
@@ -312,7 +348,21 @@ class FingerConstraint(BarrierLimit):
         values = self._values.get(configuration)
         if values is not None:
             return values.copy()  # type: ignore[attr-defined]
-        return self._evaluate(configuration, jacobian=False)[0].copy()
+        if self._custom or not self.fingertips:
+            return self._evaluate(configuration, jacobian=False)[0].copy()
+        tips, hands, _ = self.fingertip_set.indices(configuration)
+        flat = np.empty(3 * len(self.fingertips))
+        constraint_values(
+            configuration.placements(),
+            tips,
+            hands,
+            self.fingertip_set.bases,
+            self._kinds,
+            self._sizes,
+            flat,
+        )
+        self._values.put(configuration, flat)
+        return flat.copy()
 
     def compute_margin_jacobian(self, configuration: Configuration) -> FloatArray:
         r"""``\nabla_q c`` of every fingertip constraint, shape ``(3 n, nv)``."""

@@ -11,15 +11,24 @@ with ``\theta`` measured at the current configuration.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.kinematics.agent_states import Plane, hand_state_rows, unit_vector
+from dualnav.kinematics.agent_states import (
+    MIN_HEADING_PROJECTION,
+    Plane,
+    _hand_state_into,
+    hand_state_rows,
+    unit_vector,
+)
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask, WorkPlaneViews
 from dualnav.kinematics.term_plan import HAND_TWIST, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.tracking import FrameIndices
 
 FloatArray = NDArray[np.float64]
 
@@ -55,9 +64,6 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
         fields = [("_cost", 3), ("_command_numbers", 3), ("_feedforward", 3), ("_heading_axis", 3)]
         self.compiled_parameters = bind_parameters(self, fields + self._plane_fields(plane))
         self._bind_plane()
-        # the last measurement, keyed by the configuration's version: the controller reads
-        # the hand state and the QP its rows from one evaluation per tick
-        self._measured: tuple[int, FloatArray, FloatArray] = (-1, np.zeros(3), np.zeros((3, 6)))
 
     @property
     def heading_axis(self) -> FloatArray:
@@ -105,17 +111,11 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
 
     def compute_value(self, configuration: Configuration) -> FloatArray:
         r"""The measured state ``[x, y, \theta]`` whose rate the rows are, shape ``(3,)``."""
-        return self._measure(configuration)[0].copy()
+        return self._measure(configuration)[0]
 
     def _measure(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
-        """``hand_state_rows`` at this configuration state, evaluated once per state."""
-        version, state, rows = self._measured
-        if version != configuration.version:
-            state, rows = hand_state_rows(
-                configuration, self.hand_frame, self.heading_axis, self.plane
-            )
-            self._measured = (configuration.version, state, rows)
-        return state, rows
+        """``hand_state_rows`` at this configuration, with the current axis and plane."""
+        return hand_state_rows(configuration, self.hand_frame, self.heading_axis, self.plane)
 
     def compute_target_velocity(self, configuration: Configuration) -> FloatArray:
         r"""``[u\cos\theta, u\sin\theta, \omega]`` at the measured ``\theta``."""
@@ -129,3 +129,69 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
         u, omega = self._command
         theta = float(state[2])
         return rows, np.array([u * math.cos(theta), u * math.sin(theta), omega])
+
+
+@njit(cache=True)
+def hand_states_into(
+    placements: FloatArray, frames: NDArray[np.intp], parameters: FloatArray, states: FloatArray
+) -> int:
+    """Each hand's ``[x, y, theta]`` from its frame and its twist task's parameters.
+
+    Args:
+        placements: the frame placements, ``(nframes, 12)``.
+        frames: each hand's frame index, ``(H,)``.
+        parameters: each task's ``compiled_parameters`` (the term's order), ``(H, 24)``.
+        states: output, ``(H, 3)``.
+
+    Returns:
+        The first hand whose heading is undefined (its projected axis vanishes), or -1.
+    """
+    rows = np.empty((3, 6))
+    for i in range(frames.shape[0]):
+        p, placement = parameters[i], placements[frames[i]]
+        rotation = placement[0:9].reshape((3, 3)).T  # column-major R
+        norm2 = _hand_state_into(
+            placement[9:12], rotation, p[9:12], p[15:18], p[18:21], p[12:15], states[i], rows
+        )
+        if norm2 < MIN_HEADING_PROJECTION * MIN_HEADING_PROJECTION:
+            return i
+    return -1
+
+
+class HandStates:
+    r"""The ``[x, y, \theta]`` of several twist tasks' hands, measured in one compiled call.
+
+    The values of each task's :meth:`~PlanarTwistTask.compute_value` (which measures the
+    hands one by one when a task's class changed its measurement: checked here, once).
+
+    Args:
+        tasks: the twist tasks.
+    """
+
+    def __init__(self, tasks: Sequence[PlanarTwistTask]) -> None:
+        self.tasks = tuple(tasks)
+        self._frames = FrameIndices([task.hand_frame for task in self.tasks])
+        self._compiled = all(
+            inherits(task, PlanarTwistTask, ("compute_value", "_measure")) for task in self.tasks
+        )
+
+    def measure(self, configuration: Configuration) -> FloatArray:
+        """Every hand's state at ``configuration``, ``(H, 3)`` [m, m, rad].
+
+        Raises:
+            InvalidParameter: a hand's heading is undefined (the task's own error).
+        """
+        tasks = self.tasks
+        if not self._compiled:
+            return np.array([task.compute_value(configuration) for task in tasks]).reshape(-1, 3)
+        states = np.empty((len(tasks), 3))
+        parameters = np.concatenate([task.compiled_parameters for task in tasks])
+        undefined = hand_states_into(
+            configuration.placements(),
+            self._frames.ids(configuration),
+            parameters.reshape(-1, 24),
+            states,
+        )
+        if undefined >= 0:
+            tasks[undefined].compute_value(configuration)  # raises its error
+        return states
