@@ -46,7 +46,7 @@ from dualnav.control.start_checks import (
     warn_outside_limits,
     work_plane,
 )
-from dualnav.control.targets import finger_targets, saturate_unicycle
+from dualnav.control.targets import hands_finger_targets, saturate_unicycle
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
@@ -214,18 +214,19 @@ class Controller:
         self.finger_laws = build_finger_laws(
             self.hands, self.fingers, self.finger_params, positions, self._unreachable_sets
         )
-        # per hand, the outputs of control.targets.finger_targets, written in place each tick
-        self._finger_outputs = [
-            (
-                np.zeros(law.goals.shape),  # law (12)
-                np.zeros(law.goals.shape),  # the targets sent to the QP
-                np.ones(len(idx)),  # phi
-                np.zeros(len(idx), dtype=np.int64),  # status
-                np.zeros(len(idx)),  # the failed factor's value
-                np.zeros(len(idx), dtype=np.int64),  # the other finger of a spacing factor
-            )
-            for law, idx in self.finger_laws
-        ]
+        # each hand's fingertips, rows first to last of the positions (consecutive)
+        self._finger_spans = np.array(
+            [(idx[0], idx[0] + len(idx)) for _, idx in self.finger_laws], dtype=np.int64
+        ).reshape(-1, 2)
+        n_f = len(self.fingers)
+        # the outputs of control.targets.hands_finger_targets besides the controls and
+        # targets: phi, status, the failed factor's value, the other finger of a spacing one
+        self._finger_status = (
+            np.ones(n_f),
+            np.zeros(n_f, dtype=np.int64),
+            np.zeros(n_f),
+            np.zeros(n_f, dtype=np.int64),
+        )
         for law, idx in self.finger_laws:
             rows = positions[idx[0] : idx[0] + len(idx), : law.goals.shape[1]].tolist()
             labels = [self.fingers[i].label for i in idx]
@@ -378,33 +379,51 @@ class Controller:
         to the hands ``(F, 3)``, the laws' velocities ``(F, 2 | 3)`` and ``phi`` ``(F,)``.
         """
         positions = self.measure_fingers(config)
-        n_f = len(self.fingers)
-        finger_controls = np.zeros((n_f, self._finger_dim))
-        finger_phi = np.ones(n_f)  # 1 where the law cannot be evaluated (held fingers)
-        max_speed, dt = self.scenario.finger_max_speed, self.dt
-        targets = self._finger_targets
-        for (law, idx), outputs in zip(self.finger_laws, self._finger_outputs, strict=True):
-            commanded, sent, phi, status, values, others = outputs
-            ldim = sent.shape[1]
-            hand = slice(idx[0], idx[0] + len(idx))  # a hand's fingers are consecutive
-            rows = np.ascontiguousarray(positions[hand, :ldim])
+        finger_controls = np.zeros((len(self.fingers), self._finger_dim))
+        targets = self._finger_targets  # planar fingers: the normal target stays 0
+        if self.finger_laws:
+            phi, status, values, others = self._finger_status
             # law (12), capped and checked for overshoot (the discrete-time limits of the law)
-            if finger_targets(rows, law.kernel_args, -law.params.K, max_speed, dt, *outputs):
-                for j in np.flatnonzero(status).tolist():
-                    try:
-                        law.raise_violation(
-                            j, rows, int(status[j]), float(values[j]), int(others[j])
-                        )
-                    except ConstraintViolation as exc:
-                        reasons.append(f"{exc}; holding it")  # the factor names the finger
-                        if held_agents is not None:
-                            held_agents.append(self.fingers[idx[j]].label)
-            finger_controls[hand, :ldim] = commanded
-            finger_phi[hand] = phi
-            targets[hand, :ldim] = sent  # planar fingers: the normal target stays 0
+            if hands_finger_targets(
+                positions,
+                self._finger_spans,
+                tuple(law.kernel_args for law, _ in self.finger_laws),
+                tuple(-law.params.K for law, _ in self.finger_laws),
+                self.scenario.finger_max_speed,
+                self.dt,
+                finger_controls,
+                targets,
+                phi,
+                status,
+                values,
+                others,
+            ):
+                self._report_fingers(positions, reasons, held_agents)
         if self.finger_task is not None:
             self.finger_task.set_target_velocities(targets)
-        return positions, finger_controls, finger_phi
+        return positions, finger_controls, self._finger_status[0].copy()
+
+    def _report_fingers(
+        self, positions: np.ndarray, reasons: list[str], held_agents: list[str] | None
+    ) -> None:
+        """Name the fingertips law (12) could not be evaluated for (they are held)."""
+        _, status, values, others = self._finger_status
+        for law, idx in self.finger_laws:
+            first = idx[0]
+            rows = positions[first : first + len(idx), : law.goals.shape[1]]
+            for j in np.flatnonzero(status[first : first + len(idx)]).tolist():
+                try:
+                    law.raise_violation(
+                        j,
+                        rows,
+                        int(status[first + j]),
+                        float(values[first + j]),
+                        int(others[first + j]),
+                    )
+                except ConstraintViolation as exc:
+                    reasons.append(f"{exc}; holding it")  # the factor names the finger
+                    if held_agents is not None:
+                        held_agents.append(self.fingers[idx[j]].label)
 
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.

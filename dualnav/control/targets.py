@@ -159,3 +159,64 @@ def finger_targets(
             targets[j, c] = controls[j, c] * (cap / norm) if norm > cap else controls[j, c]
         stable_target(j, rows, targets[j], law, dt)
     return failed
+
+
+@njit(cache=True)
+def hands_finger_targets(
+    positions: np.ndarray,
+    spans: np.ndarray,
+    laws: tuple,
+    gains: tuple,
+    max_speed: float,
+    dt: float,
+    controls: np.ndarray,
+    targets: np.ndarray,
+    phi: np.ndarray,
+    status: np.ndarray,
+    values: np.ndarray,
+    others: np.ndarray,
+) -> int:
+    r""":func:`finger_targets` for every hand's fingers, in one call.
+
+    Args:
+        positions: every fingertip relative to its hand [m], ``(F, 3)``; hand ``h``'s are
+            rows ``spans[h, 0]`` to ``spans[h, 1]``, its law's dimension ``d`` first columns.
+        spans: ``(H, 2)``.
+        laws: each hand's ``FingerLaw.kernel_args``.
+        gains: each hand's :math:`-K` [1/s].
+        max_speed: the fingertips' speed limit [m/s].
+        dt: the control period [s].
+        controls: output, law (12), ``(F, >= d)`` (hand ``h``'s rows, first ``d`` columns).
+        targets: output, the targets sent to the QP, ``(F, >= d)`` (likewise).
+        phi: output, ``(F,)``.
+        status: output, ``(F,)``.
+        values: output, ``(F,)``.
+        others: output, ``(F,)``: the other finger of a failed spacing factor, numbered
+            within its hand (else -1).
+
+    Returns:
+        The number of fingers whose law could not be evaluated.
+    """
+    failed = 0
+    for h in range(len(laws)):
+        law = laws[h]
+        first, last = spans[h, 0], spans[h, 1]
+        d = law[0].shape[1]
+        rows = positions[first:last, :d].copy()
+        hand_controls, hand_targets = np.empty((last - first, d)), np.empty((last - first, d))
+        failed += finger_targets(
+            rows,
+            law,
+            gains[h],
+            max_speed,
+            dt,
+            hand_controls,
+            hand_targets,
+            phi[first:last],
+            status[first:last],
+            values[first:last],
+            others[first:last],
+        )
+        controls[first:last, :d] = hand_controls
+        targets[first:last, :d] = hand_targets
+    return failed
