@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from dualnav.kinematics.qp_backends import DaqpBackend
-from dualnav.kinematics.qp_unconstrained import unconstrained_minimizer
+from dualnav.kinematics.qp_unconstrained import (
+    MAX_FIXED_BOUNDS,
+    bounded_minimizer,
+    unconstrained_minimizer,
+)
 
 
 def block_spd(rng: np.random.Generator, sizes: list[int], coupled: bool) -> np.ndarray:
@@ -103,38 +107,106 @@ def test_unbounded_joints_and_infinite_bounds():
     np.testing.assert_allclose(x, [1.0, -1.0], rtol=1e-15)
 
 
-def test_daqp_backend_takes_the_minimizer_only_when_feasible():
-    """Feasible: the minimizer (= DAQP's answer to rounding); infeasible: DAQP's own answer."""
+def test_daqp_backend_takes_the_bounded_minimizer_only_when_it_is_the_solution():
+    """Taken: DAQP's answer to rounding; refused: DAQP's own answer, untouched."""
     import daqp
 
     rng = np.random.default_rng(7)
     backend = DaqpBackend("daqp", {})
-    taken = called = 0
-    for trial in range(60):
+    taken = held = called = 0
+    for trial in range(120):
         P = block_spd(rng, [3, 2, 4], coupled=bool(trial % 2))
         n = P.shape[0]
         c = rng.normal(size=n)
         G = rng.normal(size=(5, n))
-        h = rng.uniform(0.0, 2.0, size=5)
-        lb, ub = -rng.uniform(0.5, 2.0, n), rng.uniform(0.5, 2.0, n)
+        h = rng.uniform(0.0, 2.0, size=5) + (trial % 3)
+        lb, ub = -rng.uniform(0.3, 2.0, n), rng.uniform(0.3, 2.0, n)
         x, reason = backend.solve(P, c, G, h, lb, ub, structure=0)
         assert reason == "" and x is not None
         upper = np.concatenate([ub, h])
         lower = np.concatenate([lb, np.full(5, -1e30)])
         expected, _, flag, _ = daqp.solve(P, c, G, upper, lower, np.zeros(n + 5, dtype=np.intc))
         assert flag == 1
-        unconstrained = np.linalg.solve(P, -c)
-        if (
-            np.all(lb <= unconstrained)
-            and np.all(unconstrained <= ub)
-            and np.all(G @ unconstrained <= h)
-        ):
+        mine = np.empty(n)
+        if bounded_minimizer(P, c, G, h, lb, ub, np.empty((n, n)), np.empty(n, np.int64), mine):
             taken += 1
+            held += int(np.any((mine == lb) | (mine == ub)))
             np.testing.assert_allclose(x, expected, rtol=1e-8, atol=1e-10)
+            assert np.array_equal(x, mine)
         else:
             called += 1
             assert np.array_equal(x, expected)  # DAQP's own solution, untouched
-    assert taken >= 5 and called >= 5  # both branches exercised
+    assert held >= 5 and taken - held >= 5 and called >= 5  # every branch exercised
+
+
+def solve_bounded(P, c, G, h, lb, ub):
+    n = c.size
+    x = np.empty(n)
+    return bounded_minimizer(P, c, G, h, lb, ub, np.empty((n, n)), np.empty(n, np.int64), x), x
+
+
+def test_the_bounded_minimizer_is_the_solution_with_its_bounds_held():
+    """KKT: x on the held bounds exactly, the free coordinates stationary, multipliers >= 0."""
+    import daqp
+
+    rng = np.random.default_rng(21)
+    seen = 0
+    for trial in range(400):
+        P = block_spd(rng, [4, 3, 5, 2], coupled=bool(trial % 2))
+        n = P.shape[0]
+        c = 3.0 * rng.normal(size=n)
+        G, h = rng.normal(size=(3, n)), rng.uniform(5.0, 20.0, size=3)
+        lb, ub = -rng.uniform(0.5, 4.0, n), rng.uniform(0.5, 4.0, n)
+        ok, x = solve_bounded(P, c, G, h, lb, ub)
+        if not ok:
+            continue
+        gradient = P @ x + c
+        at_lower, at_upper = x == lb, x == ub
+        free = ~(at_lower | at_upper)
+        assert np.all(lb <= x) and np.all(x <= ub) and np.all(G @ x <= h)
+        assert np.max(np.abs(gradient[free]), initial=0.0) <= 1e-9 * (1 + np.abs(c).max())
+        assert np.all(gradient[at_lower] >= -1e-12) and np.all(gradient[at_upper] <= 1e-12)
+        upper = np.concatenate([ub, h])
+        lower = np.concatenate([lb, np.full(3, -1e30)])
+        expected, *_ = daqp.solve(P, c, G, upper, lower, np.zeros(n + 3, dtype=np.intc))
+        np.testing.assert_allclose(x, expected, rtol=1e-9, atol=1e-12)
+        seen += int((at_lower | at_upper).sum() >= 2)
+    assert seen >= 10  # several bounds held at once, many times
+
+
+def test_the_bounded_minimizer_leaves_the_other_cases_to_the_solver():
+    P, c = np.diag([1.0, 1.0]), np.array([-3.0, 0.0])  # x0 = (3, 0)
+    none = np.zeros((0, 2)), np.zeros(0)
+    wide = np.full(2, -10.0), np.full(2, 10.0)
+    assert solve_bounded(P, c, *none, *wide)[0]
+    ok, x = solve_bounded(P, c, *none, np.full(2, -1.0), np.full(2, 1.0))  # x1 held at 1
+    assert ok and np.array_equal(x, [1.0, 0.0])
+    # a row that the held solution violates: the solver's problem (rows are never held)
+    assert not solve_bounded(P, c, np.array([[0.0, -1.0]]), np.array([-0.5]), *wide)[0]
+    assert not solve_bounded(P, c, np.array([[1.0, 0.0]]), np.array([0.5]), *wide)[0]
+    # both bounds violated at x0, but held together one multiplier is < 0 (that bound
+    # should not be held): the active-set step would have to release it, the solver does
+    Q = np.array([[1.0, -0.9], [-0.9, 1.0]])
+    start = np.array([2.0, 1.05])
+    assert not solve_bounded(Q, -Q @ start, *none, np.full(2, -10.0), np.ones(2))[0]
+    # more bounds violated than MAX_FIXED_BOUNDS
+    n = MAX_FIXED_BOUNDS + 1
+    many = solve_bounded(
+        np.eye(n), -np.full(n, 2.0), np.zeros((0, n)), np.zeros(0), -np.ones(n), np.ones(n)
+    )
+    assert not many[0]
+    fewer = solve_bounded(
+        np.eye(n - 1),
+        -np.full(n - 1, 2.0),
+        np.zeros((0, n - 1)),
+        np.zeros(0),
+        -np.ones(n - 1),
+        np.ones(n - 1),
+    )
+    assert fewer[0] and np.array_equal(fewer[1], np.ones(n - 1))
+    # NaN bounds, inconsistent bounds
+    assert not solve_bounded(P, c, *none, np.array([np.nan, -1.0]), np.full(2, 1.0))[0]
+    assert not solve_bounded(P, c, *none, np.array([2.0, -1.0]), np.full(2, 1.0))[0]
 
 
 def test_daqp_backend_returns_its_own_copy():
@@ -157,9 +229,9 @@ def test_daqp_backend_leaves_inconsistent_shapes_to_daqp_instead_of_reading_past
 
     def spy(*args):
         calls.append(args)
-        return unconstrained_minimizer(*args)
+        return bounded_minimizer(*args)
 
-    monkeypatch.setattr(backends, "unconstrained_minimizer", spy)
+    monkeypatch.setattr(backends, "bounded_minimizer", spy)
     backend = DaqpBackend("daqp", {})
     P, c = np.eye(3), np.ones(3)
     G, h = np.ones((2, 3)), np.full(2, 10.0)
@@ -218,11 +290,11 @@ def test_other_array_kinds_go_to_daqp_without_another_compilation(kind, monkeypa
         P.flags.writeable = False
     args = (P.tolist(), c, G, h, lb, ub) if kind == "list" else (P, c, G, h, lb, ub)
     x, reason = DaqpBackend("daqp", {}).solve(*args, structure=0)
-    assert len(unconstrained_minimizer.signatures) == 1  # its one signature, no other
+    assert len(bounded_minimizer.signatures) == 1  # its one signature, no other
 
     import dualnav.kinematics.qp_backends as backends
 
-    monkeypatch.setattr(backends, "unconstrained_minimizer", lambda *a: False)
+    monkeypatch.setattr(backends, "bounded_minimizer", lambda *a: False)
     daqp_x, daqp_reason = DaqpBackend("daqp", {}).solve(*args, structure=0)
     assert reason == daqp_reason
     assert (x is None and daqp_x is None) or np.array_equal(x, daqp_x)

@@ -33,7 +33,7 @@ import scipy.sparse as sparse
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.kinematics.qp_unconstrained import unconstrained_minimizer
+from dualnav.kinematics.qp_unconstrained import bounded_minimizer
 
 FloatArray = NDArray[np.float64]
 Result = tuple[FloatArray | None, str]
@@ -145,7 +145,7 @@ class DaqpBackend(Backend):
         try:
             fits = (P.shape, c.shape, G.shape, h.shape, lb.shape, ub.shape) == self._shapes
             x = self._x
-            if fits and unconstrained_minimizer(P, c, G, h, lb, ub, self._factor, self._last, x):
+            if fits and bounded_minimizer(P, c, G, h, lb, ub, self._factor, self._last, x):
                 return x.copy(), ""
         except (AttributeError, TypeError):  # not arrays of that kind: DAQP's to read
             pass
