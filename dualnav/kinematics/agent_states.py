@@ -62,6 +62,14 @@ class PlaneAxes(NamedTuple):
     z: FloatArray
 
 
+class WorkPlaneAxes(NamedTuple):
+    """A work plane given as its ``origin`` [m], ``x_axis`` and ``y_axis`` (to validate)."""
+
+    origin: FloatArray | None
+    x_axis: FloatArray
+    y_axis: FloatArray
+
+
 #: A work plane as given by the user, or already validated.
 Plane = PlaneLike | PlaneAxes
 
@@ -88,17 +96,20 @@ def unit_vector(vector: FloatArray, what: str) -> FloatArray:
     return array / norm
 
 
-def plane_axes(plane: Plane) -> PlaneAxes:
+def plane_axes(plane: Plane, validate: bool = False) -> PlaneAxes:
     """``(o_w, e_x, e_y, e_z)`` of a work plane, each of shape ``(3,)``.
 
     A :class:`PlaneAxes` is returned as it is (already validated), so tasks validate their
-    plane once and pass the result on every tick.
+    plane once and pass the result on every tick; ``validate=True`` checks it again (and
+    recomputes ``e_z``), for planes given by users.
 
     Raises:
         InvalidParameter: the origin is unset (``None``) or the axes are not orthonormal.
     """
     if isinstance(plane, PlaneAxes):
-        return plane
+        if not validate:
+            return plane
+        plane = WorkPlaneAxes(plane.origin, plane.x, plane.y)
     if plane.origin is None:
         raise InvalidParameter(
             "work plane origin is None: resolve it (e.g. the hands' start height) before "

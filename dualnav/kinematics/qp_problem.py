@@ -230,20 +230,16 @@ class IKProblem:
             raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
         if configuration.model is not self._model:
             self._prepare(configuration)
-        task_rows, limit_rows = self._evaluate(configuration, dt)
-        task_sizes = tuple(jacobian.shape[0] for jacobian, _, _ in task_rows)
-        if limit_rows:
-            sizes = dict(self._compiled_rows)
-            sizes.update((index, 0 if r is None else r[1].size) for index, r in limit_rows)
-            row_sizes = tuple(sizes[index] for index in range(len(self.limits)))
-        else:
-            row_sizes = tuple(self._compiled_rows.get(i, 0) for i in range(len(self.limits)))
-        if task_sizes != self._task_sizes or row_sizes != self._row_sizes:
-            self._layout(configuration, task_sizes, row_sizes)
+        task_rows, limit_rows = self._evaluate_layout(configuration, dt)
         plan = self.plan
         live = plan.live()
-        if live is None:
-            raise plan.size_error()
+        if live is None:  # a task's parameters changed size: bound to another model since
+            self._prepare(configuration)  # (a posture task shared by two models' problems)
+            task_rows, limit_rows = self._evaluate_layout(configuration, dt)
+            plan = self.plan
+            live = plan.live()
+            if live is None:
+                raise plan.size_error()
         status, term = assemble_terms(
             plan.layout,
             plan.ints,
@@ -276,6 +272,20 @@ class IKProblem:
                 self.h[start : start + rows[1].size] = rows[1]
         self._bounds(configuration, dt)
         plan.store(configuration)
+
+    def _evaluate_layout(self, configuration: Configuration, dt: float) -> tuple[list, list]:
+        """The Python terms' rows (:meth:`_evaluate`), the arrays laid out for their sizes."""
+        task_rows, limit_rows = self._evaluate(configuration, dt)
+        task_sizes = tuple(jacobian.shape[0] for jacobian, _, _ in task_rows)
+        if limit_rows:
+            sizes = dict(self._compiled_rows)
+            sizes.update((index, 0 if r is None else r[1].size) for index, r in limit_rows)
+            row_sizes = tuple(sizes[index] for index in range(len(self.limits)))
+        else:
+            row_sizes = tuple(self._compiled_rows.get(i, 0) for i in range(len(self.limits)))
+        if task_sizes != self._task_sizes or row_sizes != self._row_sizes:
+            self._layout(configuration, task_sizes, row_sizes)
+        return task_rows, limit_rows
 
     @staticmethod
     def _raise_failure(owner: Task | Limit, configuration: Configuration, dt: float, status: int):

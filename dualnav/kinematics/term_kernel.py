@@ -200,18 +200,17 @@ def _fingertips(ints, consts, live, masks, joint, placements, P, c, columns) -> 
     """:class:`~dualnav.kinematics.FingertipTasks` of ``N`` tips into the cost.
 
     ints ``[tips, hands]``; consts ``[B (9 N)]``; live ``[w (3 N), v_ff (3 N), K,
-    referenced, r_ref (3 N)]``.
+    r_ref (3 N, NaN: none)]``.
     """
     count = ints.shape[0] // 2
     local, jacobian = _fingertip_jacobians(ints, consts, masks, joint, placements, count)
     rows = 3 * count
     target = live[rows : 2 * rows].copy()
-    if live[2 * rows + 1] != 0.0:  # v_ff - K (B r_H - r_ref) on the referenced rows (not NaN)
-        gain, references = live[2 * rows], live[2 * rows + 2 : 3 * rows + 2]
-        flat = local.reshape(rows)
-        for r in range(rows):
-            error = flat[r] - references[r] if references[r] == references[r] else 0.0
-            target[r] = live[rows + r] - gain * error
+    gain, references = live[2 * rows], live[2 * rows + 1 : 3 * rows + 1]
+    flat = local.reshape(rows)
+    for r in range(rows):  # v_ff - K (B r_H - r_ref) on the referenced rows (not NaN)
+        if references[r] == references[r]:
+            target[r] = live[rows + r] - gain * (flat[r] - references[r])
     add_weighted_gram(jacobian.reshape((rows, joint.shape[1])), live[0:rows], target, P, c, columns)
     return OK
 

@@ -149,6 +149,18 @@ class TermPlan:
             store(configuration, self.values[start : start + rows].copy())
 
 
+def number(value: object) -> float:
+    """``value`` as a float if it is one real number, else NaN (setters then refuse it).
+
+    A Python or numpy scalar, or a one-element array.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return float("nan")
+    return float(array.reshape(-1)[0]) if array.size == 1 else float("nan")
+
+
 def bind_parameters(owner: Any, fields: Sequence[tuple[str, int]]) -> FloatArray:
     """One array of an owner's numbers; each named attribute becomes a view of it.
 
@@ -168,7 +180,60 @@ def bind_parameters(owner: Any, fields: Sequence[tuple[str, int]]) -> FloatArray
         view[...] = np.asarray(getattr(owner, name), dtype=float).reshape(size)
         setattr(owner, name, view)
         start += size
+    owner._parameter_fields = tuple(fields)
     return parameters
+
+
+def parameter_size(owner: Any) -> int:
+    """The number of parameters :func:`bind_parameters` gave ``owner`` (its term's size)."""
+    return sum(size for _, size in owner.__dict__.get("_parameter_fields", ()))
+
+
+class BoundParameters:
+    """Copies and pickles of an owner of :func:`bind_parameters` keep their views linked.
+
+    ``copy.copy``, ``copy.deepcopy`` and unpickling give the new object its own
+    ``compiled_parameters`` and make its attributes views of it again (the default copies
+    would share the array, or hold views of the old one: the new object's setters would
+    then change the original, or not reach its compiled term).
+    """
+
+    compiled_parameters: FloatArray
+
+    def _rebind_parameters(self, own_copy: bool) -> None:
+        fields = self.__dict__.get("_parameter_fields", ())
+        if own_copy:
+            self.compiled_parameters = np.array(self.compiled_parameters, dtype=np.float64)
+        parameters = self.compiled_parameters
+        start = 0
+        for name, size in fields:
+            view = parameters[start : start + size]
+            view[...] = np.asarray(self.__dict__[name], dtype=float).reshape(size)
+            self.__dict__[name] = view
+            start += size
+        rebind = getattr(self, "_after_rebind", None)
+        if rebind is not None:
+            rebind()
+
+    def __copy__(self) -> Any:
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._rebind_parameters(own_copy=True)
+        return new
+
+    def __deepcopy__(self, memo: dict) -> Any:
+        import copy
+
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        for name, value in self.__dict__.items():
+            new.__dict__[name] = copy.deepcopy(value, memo)
+        new._rebind_parameters(own_copy=True)
+        return new
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._rebind_parameters(own_copy=True)
 
 
 def inherits(owner: Any, base: type, names: Sequence[str]) -> bool:

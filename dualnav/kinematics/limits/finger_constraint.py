@@ -49,7 +49,14 @@ from dualnav.kinematics.limits.sector_functions import (
     PLANAR_SIGNED,
     sector_constraints_into,
 )
-from dualnav.kinematics.term_plan import FINGER_ROWS, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.term_plan import (
+    FINGER_ROWS,
+    BoundParameters,
+    CompiledTerm,
+    bind_parameters,
+    inherits,
+    parameter_size,
+)
 from dualnav.kinematics.tracking import VersionCache
 
 FloatArray = NDArray[np.float64]
@@ -140,7 +147,7 @@ def constraint_values(
     )
 
 
-class FingerConstraint(BarrierLimit):
+class FingerConstraint(BoundParameters, BarrierLimit):
     r"""Barrier rows keeping every fingertip inside its allowed set.
 
     Args:
@@ -244,16 +251,18 @@ class FingerConstraint(BarrierLimit):
     def offsets(self, offsets: float | FloatArray) -> None:
         if "_offsets" not in self.__dict__:  # BarrierLimit.__init__'s default, replaced
             return
-        values = np.asarray(offsets, dtype=float)
         try:
+            values = np.asarray(offsets, dtype=float)
             values = np.broadcast_to(
                 values.reshape(-1) if values.size == 1 else values, self._offsets.shape
             )
-        except ValueError:
+        except (TypeError, ValueError):
+            values = np.full(self._offsets.shape, np.nan)
+        if not np.all(np.isfinite(values)):
             raise InvalidParameter(
-                f"offsets of shape {np.shape(offsets)}: expected a number or "
-                f"{self._offsets.size} of them"
-            ) from None
+                f"offsets = {offsets!r}: expected a finite number or {self._offsets.size} of "
+                "them (in the units of each constraint)"
+            )
         self._offsets[...] = values
 
     def margin_names(self) -> tuple[str, ...]:
@@ -272,7 +281,7 @@ class FingerConstraint(BarrierLimit):
         center, half, half2, d_min2, d_max2, direction = self._sizes
         return CompiledTerm(
             FINGER_ROWS,
-            self.compiled_parameters.size,
+            parameter_size(self),
             ints=np.concatenate([tips, hands, self._kinds]),
             consts=np.concatenate(
                 [self.fingertip_set.bases.reshape(-1), center, half, half2, d_min2, d_max2]
@@ -348,7 +357,11 @@ class FingerConstraint(BarrierLimit):
         values = self._values.get(configuration)
         if values is not None:
             return values.copy()  # type: ignore[attr-defined]
-        if self._custom or not self.fingertips:
+        if (
+            self._custom
+            or not self.fingertips
+            or not inherits(self, FingerConstraint, ("_evaluate", "compute_margins"))
+        ):
             return self._evaluate(configuration, jacobian=False)[0].copy()
         tips, hands, _ = self.fingertip_set.indices(configuration)
         flat = np.empty(3 * len(self.fingertips))

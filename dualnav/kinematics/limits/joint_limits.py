@@ -28,7 +28,15 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.limits.limit import Limit
-from dualnav.kinematics.term_plan import JOINT_BOUNDS, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.term_plan import (
+    JOINT_BOUNDS,
+    BoundParameters,
+    CompiledTerm,
+    bind_parameters,
+    inherits,
+    number,
+    parameter_size,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -37,12 +45,13 @@ UNLIMITED = 1e30
 
 
 def _checked_position_gain(gain: float) -> float:
-    if not (np.isfinite(gain) and 0.0 < gain <= 1.0):
+    value = number(gain)
+    if not (np.isfinite(value) and 0.0 < value <= 1.0):
         raise InvalidParameter(f"position_gain = {gain!r}: expected a value in (0, 1]")
-    return float(gain)
+    return value
 
 
-class JointLimits(Limit):
+class JointLimits(BoundParameters, Limit):
     r"""Joint position and velocity limits of a model, as velocity bounds.
 
     Args:
@@ -126,9 +135,16 @@ class JointLimits(Limit):
 
     @velocity_limit.setter
     def velocity_limit(self, limit: float | FloatArray) -> None:
-        vmax = np.array(np.broadcast_to(np.asarray(limit, dtype=float), self._velocity_limit.shape))
+        shape = self._velocity_limit.shape
+        try:
+            vmax = np.array(np.broadcast_to(np.asarray(limit, dtype=float), shape))
+        except (TypeError, ValueError):
+            vmax = np.full(shape, np.nan)
         if np.any(np.isnan(vmax)):
-            raise InvalidParameter(f"velocity_limit {limit!r}: expected (nv,) numbers")
+            raise InvalidParameter(
+                f"velocity_limit {limit!r}: expected a number or {shape[0]} numbers [rad/s or "
+                "m/s] (<= 0 or inf: unlimited)"
+            )
         vmax[(vmax <= 0.0) | (vmax > UNLIMITED)] = np.inf
         self._velocity_limit[...] = vmax
         self._vmax2[...] = np.concatenate([vmax[self.idx_v], vmax[self.idx_v]])
@@ -171,7 +187,7 @@ class JointLimits(Limit):
             return None
         return CompiledTerm(
             JOINT_BOUNDS,
-            self.compiled_parameters.size,
+            parameter_size(self),
             ints=np.concatenate([self._idx_q2, self._idx_v2]),
             consts=np.concatenate([self._limits, self._finite_limits, self._inward]),
         )

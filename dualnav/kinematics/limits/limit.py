@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.term_plan import number
 
 if TYPE_CHECKING:
     from dualnav.kinematics.term_plan import CompiledTerm
@@ -129,9 +130,10 @@ class Limit(ABC):
 
 
 def _checked_alpha(alpha: float) -> float:
-    if not (np.isfinite(alpha) and 0.0 < alpha <= 1.0):
+    value = number(alpha)
+    if not (math.isfinite(value) and 0.0 < value <= 1.0):
         raise InvalidParameter(f"barrier alpha = {alpha!r}: expected a value in (0, 1]")
-    return float(alpha)
+    return value
 
 
 class BarrierLimit(Limit):
@@ -162,7 +164,10 @@ class BarrierLimit(Limit):
 
     @alpha.setter
     def alpha(self, alpha: float) -> None:
-        self._alpha[0] = _checked_alpha(alpha)
+        if "_alpha" in self.__dict__:
+            self._alpha[0] = _checked_alpha(alpha)
+        else:  # set by a subclass before BarrierLimit.__init__
+            self._alpha = np.array([_checked_alpha(alpha)])
 
     @abstractmethod
     def compute_margin_jacobian(self, configuration: Configuration) -> FloatArray:

@@ -26,7 +26,14 @@ from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.fingertip_states import FingertipSet
 from dualnav.kinematics.tasks.task import Task, TaskGroup
-from dualnav.kinematics.term_plan import FINGERTIPS, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.term_plan import (
+    FINGERTIPS,
+    BoundParameters,
+    CompiledTerm,
+    bind_parameters,
+    inherits,
+    parameter_size,
+)
 
 FloatArray = NDArray[np.float64]
 #: The methods whose arithmetic the compiled term replaces (a subclass overriding one of
@@ -40,7 +47,7 @@ _ARITHMETIC = (
 )
 
 
-class FingertipTasks(Task):
+class FingertipTasks(BoundParameters, Task):
     r"""Track the velocities of ``N`` fingertips relative to their hands, ``3 N`` rows.
 
     Args:
@@ -70,33 +77,36 @@ class FingertipTasks(Task):
         self.fingertips = FingertipSet.shared(
             hand_frames, tip_frames, None if bases is None else np.asarray(bases, dtype=float)
         )
-        # [referenced, r_ref (3 N)]: NaN rows, and all when none, hold no reference
-        self._references = np.full(1 + 3 * count, np.nan)
-        self._references[0] = 0.0
+        self._references = np.full(3 * count, np.nan)  # NaN rows hold no reference
         # one array the compiled term reads (term_plan.bind_parameters; FINGERTIPS' order)
         fields = [("_cost", 3 * count), ("_feedforward", 3 * count), ("_gain", 1)]
-        self.compiled_parameters = bind_parameters(self, [*fields, ("_references", 3 * count + 1)])
+        self.compiled_parameters = bind_parameters(self, [*fields, ("_references", 3 * count)])
         self.references = references
 
     @property
     def references(self) -> FloatArray | None:
-        """``r^{ref}`` [m], ``(3 N,)`` with ``NaN`` on the rows without one; ``None``: none."""
-        return self._references[1:] if self._references[0] else None
+        """``r^{ref}`` [m], ``(3 N,)``, ``NaN`` on the rows without one; ``None``: none.
+
+        Set it (``None`` for none), or change the array it returns in place.
+        """
+        references = self._references
+        return None if np.isnan(references).all() else references
 
     @references.setter
     def references(self, references: ArrayLike | None) -> None:
         count = self.count
         refs = np.full(3 * count, np.nan)
         if references is not None:
-            refs = np.array(references, dtype=float).reshape(-1)
+            try:
+                refs = np.array(references, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                refs = np.zeros(0)
             if refs.shape != (3 * count,) or np.any(np.isinf(refs)):
                 raise InvalidParameter(
                     f"fingertip references {references!r}: expected ({count}, 3) finite "
                     "numbers or NaN (no reference) [m]"
                 )
-        self._references[1:] = refs
-        self._references[0] = 0.0 if np.all(np.isnan(refs)) else 1.0
-        self._referenced = None if self.references is None else ~np.isnan(refs)
+        self._references[...] = refs
 
     @property
     def count(self) -> int:
@@ -113,9 +123,11 @@ class FingertipTasks(Task):
 
     def compute_error(self, configuration: Configuration) -> FloatArray:
         r"""``B_j r_H - r^{ref}_j`` on the referenced rows, 0 elsewhere, shape ``(3 N,)``."""
-        if self.references is None or self._referenced is None:
+        references = self.references
+        if references is None:
             return np.zeros(self.dimension)
-        return np.where(self._referenced, self.compute_value(configuration) - self.references, 0.0)
+        referenced = ~np.isnan(references)  # read now: the array may change in place
+        return np.where(referenced, self.compute_value(configuration) - references, 0.0)
 
     def compute_jacobian(self, configuration: Configuration) -> FloatArray:
         """Rows ``B_j`` of every relative fingertip Jacobian, stacked, shape ``(3 N, nv)``."""
@@ -135,7 +147,7 @@ class FingertipTasks(Task):
         tips, hands, mask = fingertips.indices(configuration)
         return CompiledTerm(
             FINGERTIPS,
-            self.compiled_parameters.size,
+            parameter_size(self),
             ints=np.concatenate([tips, hands]),
             consts=fingertips.bases.reshape(-1),
             masks=mask,
@@ -166,17 +178,14 @@ class FingertipTaskGroup(TaskGroup):
             np.concatenate([s.bases for s in sets]),
         )
         self._members = members
-        self._referenced = any(task.references is not None for task in members)
 
     def compute_rows(self, configuration: Configuration) -> tuple[FloatArray, FloatArray]:
         """Every task's rows from one evaluation of all the fingertips."""
         jacobian = self.fingertips.jacobians(configuration).reshape(-1, configuration.nv)
         if len(self._members) == 1:
             target = self._members[0].compute_target_velocity(configuration)
-        elif self._referenced:
+        else:  # each task's references read now (they may have changed since)
             target = np.concatenate(
                 [task.compute_target_velocity(configuration) for task in self._members]
             )
-        else:
-            target = np.concatenate([task._feedforward for task in self._members])
         return jacobian, target

@@ -26,6 +26,7 @@ from dualnav.errors import InvalidParameter
 from dualnav.kinematics.agent_states import Plane, PlaneAxes, plane_axes
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.task import Task, TaskGroup
+from dualnav.kinematics.term_plan import BoundParameters
 from dualnav.kinematics.tracking import FrameIndices
 
 FloatArray = NDArray[np.float64]
@@ -150,23 +151,27 @@ class HandFrameTaskGroup(TaskGroup):
         return rows, np.concatenate([part[1] for part in parts])
 
 
-class WorkPlaneViews:
-    """A task's work plane kept as four views of its ``compiled_parameters``.
+class WorkPlaneViews(BoundParameters):
+    """A task's hand frame, and its work plane as four views of its ``compiled_parameters``.
 
     :meth:`_plane_fields` gives the fields for
     :func:`~dualnav.kinematics.term_plan.bind_parameters` (origin, x, y, z axes);
     :meth:`_bind_plane` then makes :attr:`plane` of the views. Setting :attr:`plane`
-    validates the new plane and writes it in place.
+    validates the new plane and writes it in place. :attr:`hand_frame` is set once.
     """
 
     _plane: PlaneAxes
+    _hand_frame: Frame
 
     def _plane_fields(self, plane: Plane) -> list[tuple[str, int]]:
-        self._plane_origin, self._plane_x, self._plane_y, self._plane_z = plane_axes(plane)
+        axes = plane_axes(plane, validate=True)
+        self._plane_origin, self._plane_x, self._plane_y, self._plane_z = axes
         return [("_plane_origin", 3), ("_plane_x", 3), ("_plane_y", 3), ("_plane_z", 3)]
 
     def _bind_plane(self) -> None:
         self._plane = PlaneAxes(self._plane_origin, self._plane_x, self._plane_y, self._plane_z)
+
+    _after_rebind = _bind_plane  # term_plan.BoundParameters: copies remake the views
 
     @property
     def plane(self) -> PlaneAxes:
@@ -175,5 +180,19 @@ class WorkPlaneViews:
 
     @plane.setter
     def plane(self, plane: Plane) -> None:
-        for view, value in zip(self._plane, plane_axes(plane), strict=True):
+        for view, value in zip(self._plane, plane_axes(plane, validate=True), strict=True):
             view[...] = value
+
+    @property
+    def hand_frame(self) -> Frame:
+        """The hand frame (fixed at construction: the QP looks it up once per model)."""
+        return self._hand_frame
+
+    @hand_frame.setter
+    def hand_frame(self, frame: Frame) -> None:
+        if "_hand_frame" in self.__dict__:
+            raise InvalidParameter(
+                f"hand_frame of {type(self).__name__} is fixed at construction "
+                f"({self._hand_frame!r}): make a new task for {frame!r}"
+            )
+        self._hand_frame = frame

@@ -27,7 +27,13 @@ from dualnav.kinematics.agent_states import (
 )
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask, WorkPlaneViews
-from dualnav.kinematics.term_plan import HAND_TWIST, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.term_plan import (
+    HAND_TWIST,
+    CompiledTerm,
+    bind_parameters,
+    inherits,
+    parameter_size,
+)
 from dualnav.kinematics.tracking import FrameIndices
 
 FloatArray = NDArray[np.float64]
@@ -100,7 +106,7 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
         frame = configuration.get_frame_id(self.hand_frame)
         return CompiledTerm(
             HAND_TWIST,
-            self.compiled_parameters.size,
+            parameter_size(self),
             ints=np.array([frame], dtype=np.int64),
             masks=configuration.support_mask(frame)[None],
         )
@@ -182,6 +188,8 @@ class HandStates:
             InvalidParameter: a hand's heading is undefined (the task's own error).
         """
         tasks = self.tasks
+        if not tasks:
+            return np.zeros((0, 3))
         if not self._compiled:
             return np.array([task.compute_value(configuration) for task in tasks]).reshape(-1, 3)
         states = np.empty((len(tasks), 3))

@@ -21,7 +21,14 @@ from dualnav.kinematics.agent_states import (
 )
 from dualnav.kinematics.configuration import Configuration, Frame
 from dualnav.kinematics.tasks.hand_frame_task import HandFrameTask, WorkPlaneViews
-from dualnav.kinematics.term_plan import PLANE_HOLD, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.term_plan import (
+    PLANE_HOLD,
+    CompiledTerm,
+    bind_parameters,
+    inherits,
+    number,
+    parameter_size,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -69,9 +76,10 @@ class PlaneHoldTask(WorkPlaneViews, HandFrameTask):
 
     @height.setter
     def height(self, height: float) -> None:
-        if not np.isfinite(height):
+        value = number(height)
+        if not np.isfinite(value):
             raise InvalidParameter(f"height = {height!r}: expected a finite value [m]")
-        self._height[0] = height
+        self._height[0] = value
 
     @property
     def normal_in_hand(self) -> FloatArray:
@@ -117,7 +125,7 @@ class PlaneHoldTask(WorkPlaneViews, HandFrameTask):
         frame = configuration.get_frame_id(self.hand_frame)
         return CompiledTerm(
             PLANE_HOLD,
-            self.compiled_parameters.size,
+            parameter_size(self),
             ints=np.array([frame], dtype=np.int64),
             masks=configuration.support_mask(frame)[None],
         )

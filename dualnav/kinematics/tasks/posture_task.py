@@ -16,12 +16,19 @@ from numpy.typing import NDArray
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.tasks.task import Task
-from dualnav.kinematics.term_plan import POSTURE, CompiledTerm, bind_parameters, inherits
+from dualnav.kinematics.term_plan import (
+    POSTURE,
+    BoundParameters,
+    CompiledTerm,
+    bind_parameters,
+    inherits,
+    parameter_size,
+)
 
 FloatArray = NDArray[np.float64]
 
 
-class PostureTask(Task):
+class PostureTask(BoundParameters, Task):
     r"""Pull ``q`` toward ``q_{ref}``: cost ``w\,\|\dot q + K (q\ominus q_{ref})\|^2``.
 
     Args:
@@ -106,4 +113,4 @@ class PostureTask(Task):
             joint.nq == 1 and joint.nv == 1 for joint in list(model.joints)[1:]
         ):
             return None
-        return CompiledTerm(POSTURE, self.compiled_parameters.size)
+        return CompiledTerm(POSTURE, parameter_size(self))

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.term_plan import number
 
 if TYPE_CHECKING:
     from dualnav.kinematics.term_plan import CompiledTerm
@@ -48,9 +49,10 @@ def _as_weights(
 
 
 def _checked_gain(gain: float) -> float:
-    if not (np.isfinite(gain) and gain >= 0.0):
+    value = number(gain)
+    if not (np.isfinite(value) and value >= 0.0):
         raise InvalidParameter(f"gain = {gain!r}: expected a finite value >= 0 [1/s]")
-    return float(gain)
+    return value
 
 
 class Task(ABC):
@@ -77,8 +79,14 @@ class Task(ABC):
 
     @cost.setter
     def cost(self, cost: float | FloatArray | Sequence[float]) -> None:
-        # in place: a compiled term reads this array (dualnav.kinematics.term_plan)
-        self._cost[...] = _as_weights(cost, self.dimension, f"{type(self).__name__} cost")
+        if "dimension" not in self.__dict__:  # set by a subclass before Task.__init__
+            self._cost = np.asarray(cost, dtype=float)
+            return
+        weights = _as_weights(cost, self.dimension, f"{type(self).__name__} cost")
+        if "_parameter_fields" in self.__dict__:  # a view its compiled term reads: in place
+            self._cost[...] = weights
+        else:
+            self._cost = weights
 
     @property
     def gain(self) -> float:
@@ -87,7 +95,10 @@ class Task(ABC):
 
     @gain.setter
     def gain(self, gain: float) -> None:
-        self._gain[0] = _checked_gain(gain)
+        if "_gain" in self.__dict__:
+            self._gain[0] = _checked_gain(gain)
+        else:  # set by a subclass before Task.__init__
+            self._gain = np.array([_checked_gain(gain)])
 
     @abstractmethod
     def compute_error(self, configuration: Configuration) -> FloatArray:
