@@ -475,3 +475,25 @@ def test_the_new_setters_refuse_bad_values_by_name():
     from dualnav.kinematics.tasks.planar_twist_task import HandStates
 
     assert HandStates([]).measure(stack.configuration).shape == (0, 3)
+
+
+def test_the_safety_step_refuses_margins_that_change_size_and_nan_margins():
+    from dualnav.kinematics import safe_step
+
+    case = INLINE_CASES[0]
+    configuration = Configuration(case.model, q=inline_start(case.model))
+    velocity = np.zeros(case.model.nv)
+
+    class Shrinking(Halfspace):
+        def compute_margins(self, at):
+            # negative at the candidate (so the current ones are read), one fewer there
+            return -np.ones(2) if at is configuration else -np.ones(1)
+
+    with pytest.raises(InvalidParameter, match=r"margins: 2 at the configuration, 1 at the"):
+        safe_step(configuration, velocity, DT, [Shrinking()])
+
+    class Undefined(Halfspace):
+        def compute_margins(self, at):
+            return np.array([np.nan])
+
+    assert safe_step(configuration, velocity + 0.1, DT, [Undefined()])[1] == 0.0  # refused

@@ -318,15 +318,10 @@ class Controller:
                     continue
                 controls[i], phi[i], goals[i] = (c.u, c.omega), c.phi, self.hand_nav.goal(i, states)
             commands = controls  # (speed along the heading, turn rate) sent to the QP
-        for i in range(n_h):
+        max_speed, max_turn_rate = self.scenario.hand_max_speed, self.scenario.hand_max_turn_rate
+        for task, (speed, turn) in zip(self.twist_tasks, commands.tolist(), strict=True):
             # saturated to what the arm can do, keeping the unicycle's path (control.targets)
-            speed, turn = saturate_unicycle(
-                float(commands[i, 0]),
-                float(commands[i, 1]),
-                self.scenario.hand_max_speed,
-                self.scenario.hand_max_turn_rate,
-            )
-            self.twist_tasks[i].set_unicycle_command(speed, turn)
+            task.set_unicycle_command(*saturate_unicycle(speed, turn, max_speed, max_turn_rate))
         return states, controls, phi, goals
 
     def _dynamic_commands(
