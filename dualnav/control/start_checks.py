@@ -15,6 +15,7 @@ import numpy as np
 from dualnav.control.schema import describe
 from dualnav.errors import DualnavWarning, InvalidParameter, ScenarioError
 from dualnav.kinematics import Configuration
+from dualnav.kinematics.configuration import all_within
 from dualnav.robot_models.description import HandDescription, WorkPlane
 from dualnav.robot_models.model_checks import MIN_HEADING_PROJECTION
 
@@ -49,7 +50,7 @@ def checked_configuration(q: Any, model: Any) -> np.ndarray:
         raise InvalidParameter(f"q = {q!r}: expected {model.nq} numbers [rad or m]") from exc
     if q.shape != (model.nq,):
         raise InvalidParameter(f"q has shape {q.shape}: expected ({model.nq},)")
-    if not np.abs(q).max(initial=0.0) <= MAX_JOINT_MAGNITUDE:  # also NaN and infinities
+    if not all_within(q, MAX_JOINT_MAGNITUDE):  # also NaN and infinities
         if not np.isfinite(q).all():
             raise InvalidParameter(
                 f"q contains NaN or infinite values at indices "

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dualnav.errors import InvalidParameter
-from dualnav.kinematics.configuration import Configuration
+from dualnav.kinematics.configuration import Configuration, all_finite
 from dualnav.kinematics.term_plan import number
 
 if TYPE_CHECKING:
@@ -116,7 +116,7 @@ class Task(ABC):
     def set_feedforward(self, velocity: FloatArray) -> None:
         """Set the feed-forward target rate ``v^{ff}``, shape ``(k,)`` [row unit / s]."""
         velocity = np.asarray(velocity, dtype=float)
-        if velocity.shape != (self.dimension,) or not np.isfinite(velocity).all():
+        if velocity.shape != (self.dimension,) or not all_finite(velocity):
             raise InvalidParameter(
                 f"{type(self).__name__} target velocity {velocity!r}: expected "
                 f"{self.dimension} finite numbers"
