@@ -515,3 +515,17 @@ def test_compiled_slacks_and_clip_are_numpys_formulas():
     assert slacks_and_clip(x, -np.ones(2), np.ones(2), *empty, 1e-7, out) == (np.inf, 0)
     assert np.isnan(x[1])  # not clipped
     np.testing.assert_array_equal(out, [1.0, np.nan, 1.0, np.nan])  # the slacks, as numpy's
+
+
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_integrate_is_pinocchios_bit_for_bit(case):
+    """One-coordinate joints: q + v dt without Pinocchio's call; others through it."""
+    model = case.model
+    rng = np.random.default_rng(4)
+    configuration = Configuration(model)
+    for q in random_configurations(model, 20, seed=9):
+        configuration.update(q)
+        velocity = rng.normal(size=model.nv) * rng.choice([1e-9, 1e-2, 3.0])
+        for dt in (1e-3, 0.01, 0.0123):
+            expected = pin.integrate(model, q, velocity * dt)
+            assert np.array_equal(configuration.integrate(velocity, dt), expected)

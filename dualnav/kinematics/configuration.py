@@ -148,6 +148,10 @@ class Configuration:
         self._q_view = self._q.view()  # what q returns: read-only, updated in place with _q
         self._q_view.flags.writeable = False
         self._nv = int(model.nv)  # read a few times a tick: the model does not change
+        # every joint one coordinate (revolute, prismatic): q (+) v = q + v, as pin.integrate
+        self._vector_space = all(n == 1 for n in list(model.nqs)[1:]) and all(
+            n == 1 for n in list(model.nvs)[1:]
+        )
         self._scratch: Configuration | None = None
         self._velocity_names: tuple[str, ...] | None = None
         view = placement_view(self._data, model.nframes)
@@ -438,6 +442,8 @@ class Configuration:
             )
         if not (math.isfinite(dt) and dt > 0.0):
             raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
+        if self._vector_space:  # the same sum as Pinocchio's, without its call (2.5 us)
+            return self._q + velocity * dt
         return pin.integrate(self.model, self._q, velocity * dt)
 
     def integrate_inplace(self, velocity: FloatArray, dt: float) -> None:
