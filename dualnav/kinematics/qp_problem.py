@@ -35,7 +35,8 @@ from dualnav.errors import InvalidParameter
 from dualnav.kinematics.configuration import Configuration
 from dualnav.kinematics.limits.limit import Limit
 from dualnav.kinematics.tasks.task import Task, TaskGroup
-from dualnav.kinematics.term_kernel import add_weighted_gram, assemble_terms, mirror_upper
+from dualnav.kinematics.term_kernel import assemble_terms
+from dualnav.kinematics.term_kinds import add_weighted_gram, mirror_upper
 from dualnav.kinematics.term_plan import TermPlan
 
 FloatArray = NDArray[np.float64]
