@@ -300,7 +300,7 @@ def test_the_hand_states_measured_at_once_are_each_tasks_own():
     other.__class__ = type(
         "Measured", (base,), {"compute_value": lambda s, c: base.compute_value(s, c)}
     )
-    assert not HandStates([other])._compiled and states._compiled
+    assert not HandStates([other]).compiled and states.compiled
     rng = np.random.default_rng(2)
     for _ in range(5):
         configuration.update(case.random_q(rng, 0.3))

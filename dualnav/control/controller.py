@@ -46,7 +46,12 @@ from dualnav.control.start_checks import (
     warn_outside_limits,
     work_plane,
 )
-from dualnav.control.targets import hands_finger_targets, saturate_unicycle
+from dualnav.control.targets import (
+    HANDS_DONE,
+    hand_commands,
+    hands_finger_targets,
+    saturate_unicycle,
+)
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
@@ -168,6 +173,9 @@ class Controller:
         ]
         self._hand_states = HandStates(self.twist_tasks)
         self._build_hand_law()
+        # law (7) with the built-in twist tasks: the hands' stage in one compiled call
+        compiled = self.hand_law == "nonholonomic" and self._hand_states.compiled
+        self._hand_ids = self._hand_states.frame_ids(self.configuration) if compiled else None
         self._build_fingers()
         self._finger_dim = 3 if any(h.finger_model == "3d" for h in self.hands) else 2
         self._build_qp()
@@ -298,31 +306,74 @@ class Controller:
         ``(H, 3)``, the laws' ``(u, omega)`` ``(H, 2)``, ``phi`` ``(H,)`` and the goals
         ``(H, 3)``.
         """
-        states = self.measure_hands(config)
         n_h = len(self.hands)
         controls = np.zeros((n_h, 2))
         phi = np.ones(n_h)  # 1 where the law cannot be evaluated: outside the free space
         goals = np.zeros((n_h, 3))
+        max_speed, max_turn_rate = self.scenario.hand_max_speed, self.scenario.hand_max_turn_rate
+        if self._hand_ids is not None:  # law (7), built-in twist tasks: one compiled call
+            states, status = np.empty((n_h, 3)), np.zeros(n_h, dtype=np.int64)
+            done = hand_commands(
+                config.placements(),
+                self._hand_ids,
+                tuple(task.compiled_parameters for task in self.twist_tasks),
+                self.hand_nav.kernel_args,
+                max_speed,
+                max_turn_rate,
+                states,
+                controls,
+                phi,
+                goals,
+                status,
+            )
+            if done == HANDS_DONE:  # else the Python methods below raise the reason
+                failed = np.flatnonzero(status).tolist() if status.any() else []
+                for i in self._held_hands(
+                    failed, states, controls, phi, goals, reasons, held_agents
+                ):
+                    speed, turn = controls[i].tolist()  # evaluated after all: commanded
+                    self.twist_tasks[i].set_unicycle_command(
+                        *saturate_unicycle(speed, turn, max_speed, max_turn_rate)
+                    )
+                return states, controls, phi, goals
+            controls[:], phi[:], goals[:] = 0.0, 1.0, 0.0
+        states = self.measure_hands(config)
         if self.hand_law == "dynamic":
             commands = self._dynamic_commands(states, controls, phi, goals, reasons, held_agents)
         else:
             # law (7) for every hand in one call; a hand it cannot evaluate is held, for the
             # reason its own evaluation raises
-            for i in self.hand_nav.commands_into(states, controls, phi, goals):
-                try:
-                    c = self.hand_nav.control(i, states)
-                except ConstraintViolation as exc:
-                    reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
-                    if held_agents is not None:
-                        held_agents.append(self.hand_names[i])
-                    continue
-                controls[i], phi[i], goals[i] = (c.u, c.omega), c.phi, self.hand_nav.goal(i, states)
+            failed = self.hand_nav.commands_into(states, controls, phi, goals)
+            self._held_hands(failed, states, controls, phi, goals, reasons, held_agents)
             commands = controls  # (speed along the heading, turn rate) sent to the QP
-        max_speed, max_turn_rate = self.scenario.hand_max_speed, self.scenario.hand_max_turn_rate
         for task, (speed, turn) in zip(self.twist_tasks, commands.tolist(), strict=True):
             # saturated to what the arm can do, keeping the unicycle's path (control.targets)
             task.set_unicycle_command(*saturate_unicycle(speed, turn, max_speed, max_turn_rate))
         return states, controls, phi, goals
+
+    def _held_hands(
+        self,
+        failed: list[int],
+        states: np.ndarray,
+        controls: np.ndarray,
+        phi: np.ndarray,
+        goals: np.ndarray,
+        reasons: list[str],
+        held_agents: list[str] | None,
+    ) -> list[int]:
+        """Name the hands law (7) could not evaluate (they are held); returns any it could."""
+        evaluated = []
+        for i in failed:
+            try:
+                c = self.hand_nav.control(i, states)
+            except ConstraintViolation as exc:
+                reasons.append(f"hand {self.hand_names[i]}: {exc}; holding it")
+                if held_agents is not None:
+                    held_agents.append(self.hand_names[i])
+                continue
+            controls[i], phi[i], goals[i] = (c.u, c.omega), c.phi, self.hand_nav.goal(i, states)
+            evaluated.append(i)
+        return evaluated
 
     def _dynamic_commands(
         self,

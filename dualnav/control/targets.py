@@ -22,7 +22,9 @@ import math
 import numpy as np
 from numba import njit
 
+from dualnav.kinematics.agent_states import MIN_HEADING_PROJECTION, _hand_state_into
 from dualnav.navigation.finger_kernel import OK, finger_phi
+from dualnav.navigation.nonholonomic_law_kernel import commands as law_commands
 
 __all__ = [
     "GOAL_STEP_FRACTION",
@@ -220,3 +222,75 @@ def hands_finger_targets(
         controls[first:last, :d] = hand_controls
         targets[first:last, :d] = hand_targets
     return failed
+
+
+#: :func:`hand_commands`' return when every hand was measured and its law evaluated.
+HANDS_DONE = -1
+
+
+@njit(cache=True)
+def hand_commands(
+    placements: np.ndarray,
+    frames: np.ndarray,
+    parameters: tuple,
+    law: np.ndarray,
+    max_speed: float,
+    max_turn_rate: float,
+    states: np.ndarray,
+    controls: np.ndarray,
+    phi: np.ndarray,
+    goals: np.ndarray,
+    status: np.ndarray,
+) -> int:
+    r"""The hands' stage of a tick for law (7), in one call: measure, law, saturate, command.
+
+    Each hand's state as :class:`~dualnav.kinematics.tasks.planar_twist_task.HandStates`
+    measures it (from its twist task's parameters), law (7) for every hand as
+    :meth:`~dualnav.navigation.NonholonomicNavigation.commands_into`, and each command
+    saturated as :func:`saturate_unicycle` and written into the twist task's parameters as
+    :meth:`~dualnav.kinematics.PlanarTwistTask.set_unicycle_command` writes it (a hand
+    whose law could not be evaluated gets ``(0, 0)``, as its zero controls give).
+
+    Args:
+        placements: the frame placements, ``(nframes, 12)``.
+        frames: each hand's frame index, ``(H,)``.
+        parameters: each hand's twist task's ``compiled_parameters`` (the command written
+            into its entries 3 to 5).
+        law: the law's data (``NonholonomicNavigation.kernel_args``).
+        max_speed: the hands' speed limit [m/s].
+        max_turn_rate: their turn-rate limit [rad/s].
+        states: output, ``(H, 3)``.
+        controls: output, law (7)'s ``(u, omega)``, ``(H, 2)`` (zeros, untouched where it
+            could not be evaluated).
+        phi: output, ``(H,)``.
+        goals: output, ``(H, 3)``.
+        status: output, each hand's law status (``OK`` = 0 where evaluated).
+
+    Returns:
+        :data:`HANDS_DONE`, or the first hand whose heading is undefined, or ``H`` plus the
+        first hand whose pose is not finite (nothing commanded: the caller's Python methods
+        raise the reason).
+    """
+    rows = np.empty((3, 6))
+    count = frames.shape[0]
+    for i in range(count):
+        p, placement = parameters[i], placements[frames[i]]
+        rotation = placement[0:9].reshape((3, 3)).T  # column-major R
+        norm2 = _hand_state_into(
+            placement[9:12], rotation, p[9:12], p[15:18], p[18:21], p[12:15], states[i], rows
+        )
+        if norm2 < MIN_HEADING_PROJECTION * MIN_HEADING_PROJECTION:
+            return i
+    bad = law_commands(states, law, controls, phi, goals, status)
+    if bad >= 0:
+        return count + bad
+    for i in range(count):
+        speed, turn = controls[i, 0], controls[i, 1]
+        scale = min(
+            1.0,
+            max_speed / max(abs(speed), 1e-300),
+            max_turn_rate / max(abs(turn), 1e-300),
+        )
+        p = parameters[i]
+        p[3], p[4], p[5] = 1.0, scale * speed, scale * turn
+    return HANDS_DONE

@@ -64,7 +64,6 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
         super().__init__(3, [position_cost, position_cost, orientation_cost], gain=0.0)
         self.hand_frame = hand_frame
         self._heading_axis = unit_vector(heading_axis, "heading_axis")
-        self._command: tuple[float, float] | None = (0.0, 0.0)
         self._command_numbers = np.array([1.0, 0.0, 0.0])  # [commanded, u, omega]
         # one array the compiled term reads (term_plan.bind_parameters; HAND_TWIST's order)
         fields = [("_cost", 3), ("_command_numbers", 3), ("_feedforward", 3), ("_heading_axis", 3)]
@@ -90,15 +89,23 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
             raise InvalidParameter(
                 f"unicycle command (u={u!r}, omega={omega!r}): expected finite numbers"
             )
-        self._command = command
         numbers = self._command_numbers  # element by element: 4x cheaper than from a tuple
         numbers[0], numbers[1], numbers[2] = 1.0, command[0], command[1]
 
     def set_feedforward(self, velocity: FloatArray) -> None:
         r"""Set ``[\dot x, \dot y, \dot\theta]`` [m/s, m/s, rad/s] ; replaces the command."""
         super().set_feedforward(velocity)
-        self._command = None
         self._command_numbers[:] = 0.0
+
+    @property
+    def _command(self) -> tuple[float, float] | None:
+        """The unicycle command ``(u, omega)``, or ``None`` when a feed-forward replaces it.
+
+        Read from the parameters, which compiled code may also set
+        (:func:`~dualnav.control.targets.hand_commands`).
+        """
+        numbers = self._command_numbers
+        return (float(numbers[1]), float(numbers[2])) if numbers[0] != 0.0 else None
 
     def compiled_term(self, configuration: Configuration) -> CompiledTerm | None:
         """The hand-twist term of :mod:`~dualnav.kinematics.term_kernel` (this class only)."""
@@ -169,7 +176,8 @@ class HandStates:
     r"""The ``[x, y, \theta]`` of several twist tasks' hands, measured in one compiled call.
 
     The values of each task's :meth:`~PlanarTwistTask.compute_value` (which measures the
-    hands one by one when a task's class changed its measurement: checked here, once).
+    hands one by one when a task's class changed its measurement or its commands: checked
+    here, once, as :attr:`compiled`).
 
     Args:
         tasks: the twist tasks.
@@ -178,9 +186,14 @@ class HandStates:
     def __init__(self, tasks: Sequence[PlanarTwistTask]) -> None:
         self.tasks = tuple(tasks)
         self._frames = FrameIndices([task.hand_frame for task in self.tasks])
-        self._compiled = all(
-            inherits(task, PlanarTwistTask, ("compute_value", "_measure")) for task in self.tasks
+        self.compiled = all(
+            inherits(task, PlanarTwistTask, ("compute_value", "_measure", "set_unicycle_command"))
+            for task in self.tasks
         )
+
+    def frame_ids(self, configuration: Configuration) -> NDArray[np.intp]:
+        """The hands' frame indices in ``configuration``'s model, ``(H,)``."""
+        return self._frames.ids(configuration)
 
     def measure(self, configuration: Configuration) -> FloatArray:
         """Every hand's state at ``configuration``, ``(H, 3)`` [m, m, rad].
@@ -191,7 +204,7 @@ class HandStates:
         tasks = self.tasks
         if not tasks:
             return np.zeros((0, 3))
-        if not self._compiled:
+        if not self.compiled:
             return np.array([task.compute_value(configuration) for task in tasks]).reshape(-1, 3)
         states = np.empty((len(tasks), 3))
         parameters = np.concatenate([task.compiled_parameters for task in tasks])
