@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from dualnav.kinematics.agent_states import MIN_HEADING_PROJECTION, _hand_state_into
+from dualnav.kinematics.tasks.planar_twist_task import hand_states_into
 from dualnav.navigation.finger_kernel import OK, finger_phi
 from dualnav.navigation.nonholonomic_law_kernel import commands as law_commands
 
@@ -46,6 +46,7 @@ STABLE_CHECK_STEP = 1e-9
 MAX_TARGET_HALVINGS = 20
 
 
+@njit(cache=True)
 def saturate_unicycle(
     speed: float, turn: float, max_speed: float, max_turn_rate: float
 ) -> tuple[float, float]:
@@ -245,9 +246,10 @@ def hand_commands(
     r"""The hands' stage of a tick for law (7), in one call: measure, law, saturate, command.
 
     Each hand's state as :class:`~dualnav.kinematics.tasks.planar_twist_task.HandStates`
-    measures it (from its twist task's parameters), law (7) for every hand as
+    measures it (:func:`~dualnav.kinematics.tasks.planar_twist_task.hand_states_into`),
+    law (7) for every hand as
     :meth:`~dualnav.navigation.NonholonomicNavigation.commands_into`, and each command
-    saturated as :func:`saturate_unicycle` and written into the twist task's parameters as
+    saturated by :func:`saturate_unicycle` and written into the twist task's parameters as
     :meth:`~dualnav.kinematics.PlanarTwistTask.set_unicycle_command` writes it (a hand
     whose law could not be evaluated gets ``(0, 0)``, as its zero controls give).
 
@@ -271,26 +273,15 @@ def hand_commands(
         first hand whose pose is not finite (nothing commanded: the caller's Python methods
         raise the reason).
     """
-    rows = np.empty((3, 6))
     count = frames.shape[0]
-    for i in range(count):
-        p, placement = parameters[i], placements[frames[i]]
-        rotation = placement[0:9].reshape((3, 3)).T  # column-major R
-        norm2 = _hand_state_into(
-            placement[9:12], rotation, p[9:12], p[15:18], p[18:21], p[12:15], states[i], rows
-        )
-        if norm2 < MIN_HEADING_PROJECTION * MIN_HEADING_PROJECTION:
-            return i
+    undefined = hand_states_into(placements, frames, parameters, states)
+    if undefined >= 0:
+        return undefined
     bad = law_commands(states, law, controls, phi, goals, status)
     if bad >= 0:
         return count + bad
     for i in range(count):
-        speed, turn = controls[i, 0], controls[i, 1]
-        scale = min(
-            1.0,
-            max_speed / max(abs(speed), 1e-300),
-            max_turn_rate / max(abs(turn), 1e-300),
-        )
+        speed, turn = saturate_unicycle(controls[i, 0], controls[i, 1], max_speed, max_turn_rate)
         p = parameters[i]
-        p[3], p[4], p[5] = 1.0, scale * speed, scale * turn
+        p[3], p[4], p[5] = 1.0, speed, turn
     return HANDS_DONE

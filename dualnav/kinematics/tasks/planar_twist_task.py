@@ -147,14 +147,14 @@ class PlanarTwistTask(WorkPlaneViews, HandFrameTask):
 
 @njit(cache=True)
 def hand_states_into(
-    placements: FloatArray, frames: NDArray[np.intp], parameters: FloatArray, states: FloatArray
+    placements: FloatArray, frames: NDArray[np.intp], parameters: tuple, states: FloatArray
 ) -> int:
     """Each hand's ``[x, y, theta]`` from its frame and its twist task's parameters.
 
     Args:
         placements: the frame placements, ``(nframes, 12)``.
         frames: each hand's frame index, ``(H,)``.
-        parameters: each task's ``compiled_parameters`` (the term's order), ``(H, 24)``.
+        parameters: each task's ``compiled_parameters`` (the term's order), ``H`` arrays.
         states: output, ``(H, 3)``.
 
     Returns:
@@ -207,11 +207,10 @@ class HandStates:
         if not self.compiled:
             return np.array([task.compute_value(configuration) for task in tasks]).reshape(-1, 3)
         states = np.empty((len(tasks), 3))
-        parameters = np.concatenate([task.compiled_parameters for task in tasks])
         undefined = hand_states_into(
             configuration.placements(),
             self._frames.ids(configuration),
-            parameters.reshape(-1, 24),
+            tuple(task.compiled_parameters for task in tasks),
             states,
         )
         if undefined >= 0:
