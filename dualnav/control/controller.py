@@ -48,8 +48,8 @@ from dualnav.control.start_checks import (
 )
 from dualnav.control.targets import (
     HANDS_DONE,
+    finger_commands,
     hand_commands,
-    hands_finger_targets,
     saturate_unicycle,
 )
 from dualnav.control.velocity_hold import hold_velocity
@@ -227,7 +227,7 @@ class Controller:
             [(idx[0], idx[0] + len(idx)) for _, idx in self.finger_laws], dtype=np.int64
         ).reshape(-1, 2)
         n_f = len(self.fingers)
-        # the outputs of control.targets.hands_finger_targets besides the controls and
+        # the outputs of control.targets.finger_commands besides the positions, controls and
         # targets: phi, status, the failed factor's value, the other finger of a spacing one
         self._finger_status = (
             np.ones(n_f),
@@ -258,7 +258,10 @@ class Controller:
             tasks.posture,
         )
         self.tasks: list[Any] = tasks.all
-        self._finger_targets = np.zeros((len(constraint.fingertips) if constraint else 0, 3))
+        # what control.targets.finger_commands measures the fingertips with (their frames)
+        self._tip_ids = (
+            constraint.fingertip_set.indices(self.configuration)[:2] if constraint else None
+        )
         self.limits: list[Any] = build_limits(
             self.scenario,
             self.robot.model,
@@ -424,29 +427,32 @@ class Controller:
         to ``held_agents``. Returns the positions relative
         to the hands ``(F, 3)``, the laws' velocities ``(F, 2 | 3)`` and ``phi`` ``(F,)``.
         """
-        positions = self.measure_fingers(config)
+        constraint, task = self.finger_constraint, self.finger_task
         finger_controls = np.zeros((len(self.fingers), self._finger_dim))
-        targets = self._finger_targets  # planar fingers: the normal target stays 0
-        if self.finger_laws:
-            phi, status, values, others = self._finger_status
-            # law (12), capped and checked for overshoot (the discrete-time limits of the law)
-            if hands_finger_targets(
-                positions,
-                self._finger_spans,
-                tuple(law.kernel_args for law, _ in self.finger_laws),
-                tuple(-law.params.K for law, _ in self.finger_laws),
-                self.scenario.finger_max_speed,
-                self.dt,
-                finger_controls,
-                targets,
-                phi,
-                status,
-                values,
-                others,
-            ):
-                self._report_fingers(positions, reasons, held_agents)
-        if self.finger_task is not None:
-            self.finger_task.set_target_velocities(targets)
+        if constraint is None or task is None or self._tip_ids is None:
+            return np.zeros((0, 3)), finger_controls, np.ones(0)
+        positions = np.empty((len(self.fingers), 3))
+        phi, status, values, others = self._finger_status
+        # measured, law (12), capped and checked for overshoot (the discrete-time limits of
+        # the law), written into the fingertip task's feed-forward (planar: normal row 0)
+        if finger_commands(
+            config.placements(),
+            *self._tip_ids,
+            constraint.fingertip_set.bases,
+            self._finger_spans,
+            tuple(law.kernel_args for law, _ in self.finger_laws),
+            tuple(-law.params.K for law, _ in self.finger_laws),
+            self.scenario.finger_max_speed,
+            self.dt,
+            positions,
+            finger_controls,
+            task._feedforward.reshape(-1, 3),
+            phi,
+            status,
+            values,
+            others,
+        ):
+            self._report_fingers(positions, reasons, held_agents)
         return positions, finger_controls, self._finger_status[0].copy()
 
     def _report_fingers(

@@ -12,7 +12,8 @@ limits. Two things are added between the two (README, design section):
   law where the step leads does not point back (:func:`finger_targets`): the
   discrete-time stability of law (12) near its goal and near interior stopping points.
 
-The fingertips' part is compiled (numba, as the law it calls): one call per hand and tick.
+The fingertips' stage is one compiled call per tick (:func:`finger_commands`, numba as the
+law it calls), and so is the hands' for law (7) (:func:`hand_commands`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from dualnav.kinematics.fingertip_states import relative_states
 from dualnav.kinematics.tasks.planar_twist_task import hand_states_into
 from dualnav.navigation.finger_kernel import OK, finger_phi
 from dualnav.navigation.nonholonomic_law_kernel import commands as law_commands
@@ -30,6 +32,7 @@ __all__ = [
     "GOAL_STEP_FRACTION",
     "MAX_TARGET_HALVINGS",
     "STABLE_CHECK_STEP",
+    "finger_commands",
     "finger_targets",
     "saturate_unicycle",
     "stable_target",
@@ -165,13 +168,17 @@ def finger_targets(
 
 
 @njit(cache=True)
-def hands_finger_targets(
-    positions: np.ndarray,
+def finger_commands(
+    placements: np.ndarray,
+    tips: np.ndarray,
+    hands: np.ndarray,
+    bases: np.ndarray,
     spans: np.ndarray,
     laws: tuple,
     gains: tuple,
     max_speed: float,
     dt: float,
+    positions: np.ndarray,
     controls: np.ndarray,
     targets: np.ndarray,
     phi: np.ndarray,
@@ -179,18 +186,29 @@ def hands_finger_targets(
     values: np.ndarray,
     others: np.ndarray,
 ) -> int:
-    r""":func:`finger_targets` for every hand's fingers, in one call.
+    r"""The fingertips' stage of a tick, in one call: measure, law (12), targets.
+
+    Every fingertip measured relative to its hand as
+    :meth:`~dualnav.kinematics.FingerConstraint.compute_positions` measures it
+    (:func:`~dualnav.kinematics.fingertip_states.relative_states`), then
+    :func:`finger_targets` for every hand's fingers, the targets written into ``targets``
+    (the fingertip task's feed-forward, as ``set_target_velocities`` would write them).
 
     Args:
-        positions: every fingertip relative to its hand [m], ``(F, 3)``; hand ``h``'s are
-            rows ``spans[h, 0]`` to ``spans[h, 1]``, its law's dimension ``d`` first columns.
-        spans: ``(H, 2)``.
+        placements: the frame placements, ``(nframes, 12)``.
+        tips: each fingertip's frame index, ``(F,)``.
+        hands: each fingertip's hand frame index, ``(F,)``.
+        bases: each fingertip's basis ``B``, ``(F, 3, 3)``.
+        spans: hand ``h``'s fingertips are rows ``spans[h, 0]`` to ``spans[h, 1]``, its
+            law's dimension ``d`` first columns, ``(H, 2)``.
         laws: each hand's ``FingerLaw.kernel_args``.
         gains: each hand's :math:`-K` [1/s].
         max_speed: the fingertips' speed limit [m/s].
         dt: the control period [s].
+        positions: output, every fingertip relative to its hand [m], ``(F, 3)``.
         controls: output, law (12), ``(F, >= d)`` (hand ``h``'s rows, first ``d`` columns).
-        targets: output, the targets sent to the QP, ``(F, >= d)`` (likewise).
+        targets: output, the targets sent to the QP [m/s], ``(F, 3)``: 0 beyond a hand's
+            ``d`` columns (a planar finger's normal row) and on fingertips of no law.
         phi: output, ``(F,)``.
         status: output, ``(F,)``.
         values: output, ``(F,)``.
@@ -200,6 +218,11 @@ def hands_finger_targets(
     Returns:
         The number of fingers whose law could not be evaluated.
     """
+    count = tips.shape[0]
+    relative_states(
+        placements, tips, hands, bases, positions, np.empty((count, 3, 3)), np.empty((count, 3))
+    )
+    targets[:] = 0.0
     failed = 0
     for h in range(len(laws)):
         law = laws[h]
