@@ -163,6 +163,8 @@ class IKProblem:
             else:
                 limit_terms.append((index, limit, term))
         self._compiled_rows = {index: term.rows for index, _, term in limit_terms}
+        # no Python term: the row counts, hence the layout, are fixed for this model
+        self._compiled_only = not self.groups and not self._python_limits
         self._limit_terms = limit_terms
         self._task_owners, self._task_terms = owners, terms
         self._model = configuration.model
@@ -231,7 +233,12 @@ class IKProblem:
             raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
         if configuration.model is not self._model:
             self._prepare(configuration)
-        task_rows, limit_rows = self._evaluate_layout(configuration, dt)
+        task_rows: list[Any]
+        limit_rows: list[Any]
+        if self._compiled_only and self._task_sizes is not None:  # its layout is final
+            task_rows, limit_rows = [], []
+        else:
+            task_rows, limit_rows = self._evaluate_layout(configuration, dt)
         plan = self.plan
         live = plan.live()
         if live is None:  # a task's parameters changed size: bound to another model since
@@ -263,15 +270,17 @@ class IKProblem:
         )
         if status:
             self._raise_failure(plan.owners[term], configuration, dt, status)
-        for jacobian, target, weights in task_rows:
-            add_weighted_gram(jacobian, weights, target, self.P, self.c, self._columns)
-        mirror_upper(self.P)
+        if task_rows:  # onto the compiled call's P, whose lower triangle it then mirrored
+            for jacobian, target, weights in task_rows:
+                add_weighted_gram(jacobian, weights, target, self.P, self.c, self._columns)
+            mirror_upper(self.P)
         for index, rows in limit_rows:
             if rows is not None and rows[1].size:
                 start = self._row_starts[index]
                 self.G[start : start + rows[1].size] = rows[0]
                 self.h[start : start + rows[1].size] = rows[1]
-        self._bounds(configuration, dt)
+        if self._python_limits:
+            self._bounds(configuration, dt)
         plan.store(configuration)
 
     def _evaluate_layout(self, configuration: Configuration, dt: float) -> tuple[list, list]:

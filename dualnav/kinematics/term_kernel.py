@@ -32,6 +32,7 @@ from dualnav.kinematics.term_kinds import (
     fingertips_term,
     hand_twist_term,
     joint_bounds_term,
+    mirror_upper,
     plane_hold_term,
     posture_term,
 )
@@ -94,7 +95,7 @@ def assemble_terms(
         q: the configuration, ``(nq,)``.
         dt: the step [s].
         damping: ``\mu``.
-        P: output, ``(nv, nv)``.
+        P: output, ``(nv, nv)``, symmetric (its upper triangle mirrored at the end).
         c: output, ``(nv,)``.
         G: output, ``(m, nv)``: the compiled limits' rows (the others' left as they are).
         h: output, ``(m,)``.
@@ -154,4 +155,5 @@ def assemble_terms(
             status = -1
         if status != OK:
             return status, t
+    mirror_upper(P)  # the terms accumulate the upper triangle
     return OK, -1

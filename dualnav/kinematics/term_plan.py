@@ -120,16 +120,32 @@ class TermPlan:
             for t, term in enumerate(self.terms)
             if term.store_values is not None
         ]
+        # every owner's parameters become views of one array, which live() then returns
+        # as it is (no concatenation per tick)
+        self._live = np.zeros(self.live_size)
+        self._views: list[tuple[Any, FloatArray]] = []
+        start = 0
+        for owner, size in zip(self.owners, sizes, strict=True):
+            view = self._live[start : start + size]
+            adopt_parameters(owner, view)
+            self._views.append((owner, view))
+            start += size
 
     def live(self) -> FloatArray | None:
         """Every owner's ``compiled_parameters``, back to back, ``(live_size,)``.
 
-        ``None`` when one is not of its term's size (:meth:`size_error` names it).
+        The plan's own array when each owner's parameters are still the views of it the
+        plan gave them (:func:`adopt_parameters`); a concatenation when one was replaced
+        since (a copy of the owner, a posture task bound to another model, an owner that
+        another plan adopted later). ``None`` when one is not of its term's size
+        (:meth:`size_error` names it).
         """
-        owners = self.owners
-        if not owners:
-            return np.zeros(0)
-        values = np.concatenate([owner.compiled_parameters for owner in owners])
+        for owner, view in self._views:
+            if owner.compiled_parameters is not view:
+                break
+        else:
+            return self._live
+        values = np.concatenate([owner.compiled_parameters for owner in self.owners])
         return values if values.size == self.live_size else None
 
     def size_error(self) -> InvalidParameter:
@@ -189,6 +205,27 @@ def parameter_size(owner: Any) -> int:
     return sum(size for _, size in owner.__dict__.get("_parameter_fields", ()))
 
 
+def adopt_parameters(owner: Any, view: FloatArray) -> None:
+    """Make ``view`` (of a plan's array) ``owner.compiled_parameters``, values copied in.
+
+    The owner's attributes become views of it (as :class:`BoundParameters` copies
+    re-bind them). Nothing changes for an owner whose parameters are not a float array
+    of the view's size, or not made by :func:`bind_parameters` (the plan then
+    concatenates them every tick).
+    """
+    parameters = getattr(owner, "compiled_parameters", None)
+    if not (
+        isinstance(owner, BoundParameters)
+        and type(parameters) is np.ndarray
+        and parameters.dtype == np.float64
+        and parameters.shape == view.shape
+    ):
+        return
+    view[...] = parameters
+    owner.compiled_parameters = view
+    owner._rebind_parameters(own_copy=False)
+
+
 class BoundParameters:
     """Copies and pickles of an owner of :func:`bind_parameters` keep their views linked.
 
@@ -242,7 +279,10 @@ def inherits(owner: Any, base: type, names: Sequence[str]) -> bool:
     Not overridden by its class (a subclass adding only constructors keeps the compiled
     term) nor on the instance.
     """
-    cls = type(owner)
-    return isinstance(owner, base) and all(
-        getattr(cls, name) is getattr(base, name) and name not in owner.__dict__ for name in names
-    )
+    if not isinstance(owner, base):
+        return False
+    cls, own = type(owner), owner.__dict__
+    for name in names:  # a loop, not all() of a generator: called every tick
+        if getattr(cls, name) is not getattr(base, name) or name in own:
+            return False
+    return True
