@@ -52,6 +52,7 @@ from dualnav.control.targets import (
     hand_commands,
     saturate_unicycle,
 )
+from dualnav.control.tick_kernel import ASSEMBLED, SOLVED, commands_and_qp
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
@@ -59,6 +60,7 @@ from dualnav.kinematics import (
     FingerConstraint,
     PlanarTwistTask,
     plane_axes,
+    prepare_ik,
     solve_ik,
 )
 from dualnav.kinematics.tasks.planar_twist_task import HandStates
@@ -258,6 +260,8 @@ class Controller:
             tasks.posture,
         )
         self.tasks: list[Any] = tasks.all
+        nv = self.robot.model.nv  # the minimizer's scratch of _commands_and_qp
+        self._minimizer = (np.empty((nv, nv)), np.empty(nv, dtype=np.int64), np.empty(nv))
         # what control.targets.finger_commands measures the fingertips with (their frames)
         self._tip_ids = (
             constraint.fingertip_set.indices(self.configuration)[:2] if constraint else None
@@ -477,6 +481,72 @@ class Controller:
                     if held_agents is not None:
                         held_agents.append(self.fingers[idx[j]].label)
 
+    def _commands_and_qp(self, config: Configuration) -> tuple[Any, ...] | None:
+        """Stages 1-3 and the QP's assembly in one compiled call (:mod:`.tick_kernel`).
+
+        For law (7) with the built-in twist and fingertip tasks and a QP of compiled terms
+        only, once its first tick has laid it out. Returns what :meth:`command_hands` and
+        :meth:`command_fingers` return, the QP assembled at ``config``, and its solution
+        when the solver's first pass (``daqp``'s minimizer) finds it here (else ``None``);
+        ``None`` when it does not apply, or when an agent must be held or a term could not
+        be evaluated (the stages then run one by one, and report it).
+        """
+        constraint, task = self.finger_constraint, self.finger_task
+        if self._hand_ids is None or self._tip_ids is None or constraint is None or task is None:
+            return None
+        problem, backend = prepare_ik(config, self.tasks, self.limits, self.scenario.solver)
+        arrays = problem.compiled_inputs(config)
+        if arrays is None:
+            return None
+        inputs, outputs = arrays
+        n_h, n_f = len(self.hands), len(self.fingers)
+        states, controls, phi, goals = (
+            np.empty((n_h, 3)),
+            np.zeros((n_h, 2)),
+            np.ones(n_h),
+            np.zeros((n_h, 3)),
+        )
+        positions, finger_controls = np.empty((n_f, 3)), np.zeros((n_f, self._finger_dim))
+        finger_phi, status, values, others = self._finger_status
+        sc = self.scenario
+        code, term_status, term = commands_and_qp(  # type: ignore[call-arg]
+            inputs[6],  # the placements
+            self._hand_ids,
+            tuple(twist.compiled_parameters for twist in self.twist_tasks),
+            self.hand_nav.kernel_args,
+            sc.hand_max_speed,
+            sc.hand_max_turn_rate,
+            states,
+            controls,
+            phi,
+            goals,
+            np.zeros(n_h, dtype=np.int64),
+            *self._tip_ids,
+            constraint.fingertip_set.bases,
+            self._finger_spans,
+            tuple(law.kernel_args for law, _ in self.finger_laws),
+            tuple(-law.params.K for law, _ in self.finger_laws),
+            sc.finger_max_speed,
+            positions,
+            finger_controls,
+            task._feedforward.reshape(-1, 3),
+            finger_phi,
+            status,
+            values,
+            others,
+            *inputs,
+            self.dt,
+            sc.qp["damping"],
+            *outputs,
+            backend.first_pass_minimizer,
+            *self._minimizer,
+        )
+        if code not in (SOLVED, ASSEMBLED):
+            return None
+        problem.compiled_assembled(config, self.dt, term_status, term)
+        solution = self._minimizer[2].copy() if code == SOLVED else None
+        return states, controls, phi, goals, positions, finger_controls, finger_phi.copy(), solution
+
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.
 
@@ -490,8 +560,14 @@ class Controller:
         config.update(q)
         reasons: list[str] = []
         held: list[str] = []
-        states, controls, phi, goals = self.command_hands(config, reasons, held)
-        positions, finger_controls, finger_phi = self.command_fingers(config, reasons, held)
+        commanded = self._commands_and_qp(config)
+        solution = None
+        if commanded is None:  # stage by stage: each names and holds what it cannot evaluate
+            states, controls, phi, goals = self.command_hands(config, reasons, held)
+            positions, finger_controls, finger_phi = self.command_fingers(config, reasons, held)
+        else:
+            states, controls, phi, goals, positions, finger_controls, finger_phi = commanded[:7]
+            solution = commanded[7]
         n_h = len(self.hands)
         dim = self._finger_dim
         result = solve_ik(
@@ -501,6 +577,8 @@ class Controller:
             self.dt,
             solver=self.scenario.solver,
             damping=self.scenario.qp["damping"],
+            assembled=commanded is not None,
+            solution=solution,
         )
         # the QP evaluated the constraints at this configuration: read back, no new work
         finger_margins = (

@@ -233,6 +233,8 @@ def solve_ik(
     safety: bool = True,
     slack_weight: float = 1e4,
     max_halvings: int = 8,
+    assembled: bool = False,
+    solution: FloatArray | None = None,
     **solver_options: Any,
 ) -> IKResult:
     r"""Solve the QP of one tick with the infeasibility policy and the safety step.
@@ -255,6 +257,13 @@ def solve_ik(
         slack_weight: ``\sigma``, the penalty on the relaxed rows' slack [1/(m/s)^2 or
             1/(rad/s)^2: rows are normalized, so a slack is a velocity].
         max_halvings: the safety step's number of halvings.
+        assembled: the problem of these tasks and limits (:func:`prepare_ik`) is already
+            assembled at this configuration, ``dt`` and ``damping`` (by compiled code on
+            :meth:`~dualnav.kinematics.IKProblem.compiled_inputs`): solve it as it is.
+        solution: with ``assembled``, the assembled problem's solution as the caller found
+            it (the compiled minimizer of :mod:`~dualnav.kinematics.qp_unconstrained`):
+            checked as a solver's would be (shape, finite, every bound and row), and the
+            solver not called; ``None``: the solver solves it.
         **solver_options: passed to the backend, over :data:`SOLVER_OPTIONS`.
 
     Returns:
@@ -269,11 +278,16 @@ def solve_ik(
     entry = _cached(configuration, tasks, limits)
     backend = entry.backend(solver, solver_options)
     problem = entry.problem
-    problem.assemble(configuration, dt, damping)
+    if not assembled:
+        problem.assemble(configuration, dt, damping)
     start = time.perf_counter()
-    x, reason = backend.solve(
-        problem.P, problem.c, problem.G, problem.h, problem.lb, problem.ub, problem.structure
-    )
+    x: FloatArray | None
+    if assembled and solution is not None:
+        x, reason = solution, ""
+    else:
+        x, reason = backend.solve(
+            problem.P, problem.c, problem.G, problem.h, problem.lb, problem.ub, problem.structure
+        )
     x, reason, active = _checked(problem, solver, x, reason)
     status, max_slack = OPTIMAL, 0.0
     if x is None and not problem.hard_rows.all():

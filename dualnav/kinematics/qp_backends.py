@@ -52,6 +52,11 @@ class Backend:
         options: solver settings.
     """
 
+    #: Whether :meth:`run` first tries the minimizer with its violated bounds held
+    #: (:func:`~dualnav.kinematics.qp_unconstrained.bounded_minimizer`) and returns its
+    #: solution when accepted: compiled callers may then try it themselves.
+    first_pass_minimizer = False
+
     def __init__(self, solver: str, options: dict[str, Any]) -> None:
         self.solver = solver
         self.options = dict(options)
@@ -108,6 +113,8 @@ class DaqpBackend(Backend):
     satisfies every bound and row it is the solution, and DAQP is not called (its first
     iteration would return the same point, after a set-up that costs three times more).
     """
+
+    first_pass_minimizer = True
 
     def setup(
         self,

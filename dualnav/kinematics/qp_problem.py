@@ -139,6 +139,7 @@ class IKProblem:
         self._model: Any = None  # the model the plan and the groups were made for
         self._task_sizes: tuple[int, ...] | None = None
         self._row_sizes: tuple[int, ...] = ()
+        self._compiled_only = False  # set by _prepare
 
     def _prepare(self, configuration: Configuration) -> None:
         """Split the tasks and limits into compiled terms and Python ones, for this model."""
@@ -282,6 +283,53 @@ class IKProblem:
         if self._python_limits:
             self._bounds(configuration, dt)
         plan.store(configuration)
+
+    def compiled_inputs(self, configuration: Configuration) -> tuple[tuple, tuple] | None:
+        """:func:`~dualnav.kinematics.term_kernel.assemble_terms`' arrays, for a compiled caller.
+
+        For a problem whose every task and limit has a compiled term, assembled once at
+        this configuration's model, with its owners' parameters still the plan's views
+        (:func:`~dualnav.kinematics.term_plan.adopt_parameters`): compiled code that
+        writes a task's parameters then calls ``assemble_terms`` reads what it wrote.
+
+        Returns:
+            ``(inputs, outputs)``: the arguments before ``dt`` and ``damping``
+            (``layout, ints, consts, live, masks, joint Jacobians, placements, q``) and
+            after them (``P, c, G, h, lb, ub, values, columns``); ``None`` otherwise (the
+            caller then uses :meth:`assemble`). After the call, :meth:`compiled_assembled`.
+        """
+        if not self._compiled_only or self._task_sizes is None:
+            return None
+        if configuration.model is not self._model:
+            return None
+        plan = self.plan
+        live = plan.live()
+        if live is not plan.own_live:
+            return None
+        inputs = (
+            plan.layout,
+            plan.ints,
+            plan.consts,
+            live,
+            plan.masks,
+            configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS,
+            configuration.placements(),
+            configuration.q,
+        )
+        outputs = (self.P, self.c, self.G, self.h, self.lb, self.ub, plan.values, self._columns)
+        return inputs, outputs
+
+    def compiled_assembled(
+        self, configuration: Configuration, dt: float, status: int, term: int
+    ) -> None:
+        """After ``assemble_terms`` on :meth:`compiled_inputs`: what :meth:`assemble` does next.
+
+        Raises the failing term's own error (``status``, ``term``: what ``assemble_terms``
+        returned, not OK), else hands the limits their constraint values.
+        """
+        if status:
+            self._raise_failure(self.plan.owners[term], configuration, dt, status)
+        self.plan.store(configuration)
 
     def _evaluate_layout(self, configuration: Configuration, dt: float) -> tuple[list, list]:
         """The Python terms' rows (:meth:`_evaluate`), the arrays laid out for their sizes."""

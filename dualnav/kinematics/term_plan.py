@@ -68,6 +68,10 @@ class TermPlan:
         terms: their terms.
         nv: the model's number of velocity coordinates.
         row_starts: each term's first row in ``G`` (0 for tasks).
+
+    Attributes:
+        own_live: the owners' parameters back to back, ``(live_size,)``: each owner's
+            ``compiled_parameters`` is made a view of it (:func:`adopt_parameters`).
     """
 
     def __init__(
@@ -122,11 +126,11 @@ class TermPlan:
         ]
         # every owner's parameters become views of one array, which live() then returns
         # as it is (no concatenation per tick)
-        self._live = np.zeros(self.live_size)
+        self.own_live = np.zeros(self.live_size)
         self._views: list[tuple[Any, FloatArray]] = []
         start = 0
         for owner, size in zip(self.owners, sizes, strict=True):
-            view = self._live[start : start + size]
+            view = self.own_live[start : start + size]
             adopt_parameters(owner, view)
             self._views.append((owner, view))
             start += size
@@ -144,7 +148,7 @@ class TermPlan:
             if owner.compiled_parameters is not view:
                 break
         else:
-            return self._live
+            return self.own_live
         values = np.concatenate([owner.compiled_parameters for owner in self.owners])
         return values if values.size == self.live_size else None
 
