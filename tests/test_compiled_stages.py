@@ -106,12 +106,12 @@ def fused_and_staged(robot_name: str, text: str) -> tuple[Controller, Controller
     robot = load_robot(robot_name)
     fused = Controller(robot, load_robot_scenario("s", text))
     staged = Controller(robot, load_robot_scenario("s", text))
-    staged._commands_and_qp = lambda config: None  # type: ignore[method-assign]
+    staged._commands_and_qp = lambda config, ik: None  # type: ignore[method-assign]
     one_call = fused._commands_and_qp
     taken = [0]
 
-    def counted(config):
-        result = one_call(config)
+    def counted(config, ik):
+        result = one_call(config, ik)
         taken[0] += result is not None
         return result
 

@@ -59,9 +59,9 @@ from dualnav.kinematics import (
     Configuration,
     FingerConstraint,
     PlanarTwistTask,
+    PreparedIK,
     plane_axes,
-    prepare_ik,
-    solve_ik,
+    prepared_ik,
 )
 from dualnav.kinematics.tasks.planar_twist_task import HandStates
 from dualnav.robot_models import Robot
@@ -481,7 +481,7 @@ class Controller:
                     if held_agents is not None:
                         held_agents.append(self.fingers[idx[j]].label)
 
-    def _commands_and_qp(self, config: Configuration) -> tuple[Any, ...] | None:
+    def _commands_and_qp(self, config: Configuration, ik: PreparedIK) -> tuple[Any, ...] | None:
         """Stages 1-3 and the QP's assembly in one compiled call (:mod:`.tick_kernel`).
 
         For law (7) with the built-in twist and fingertip tasks and a QP of compiled terms
@@ -494,7 +494,7 @@ class Controller:
         constraint, task = self.finger_constraint, self.finger_task
         if self._hand_ids is None or self._tip_ids is None or constraint is None or task is None:
             return None
-        problem, backend = prepare_ik(config, self.tasks, self.limits, self.scenario.solver)
+        problem, backend = ik.problem, ik.backend(self.scenario.solver, {})
         arrays = problem.compiled_inputs(config)
         if arrays is None:
             return None
@@ -544,7 +544,7 @@ class Controller:
         if code not in (SOLVED, ASSEMBLED):
             return None
         problem.compiled_assembled(config, self.dt, term_status, term)
-        solution = self._minimizer[2].copy() if code == SOLVED else None
+        solution = self._minimizer[2] if code == SOLVED else None  # solve_ik copies it
         return states, controls, phi, goals, positions, finger_controls, finger_phi.copy(), solution
 
     def step(self, q: np.ndarray) -> Tick:
@@ -560,7 +560,8 @@ class Controller:
         config.update(q)
         reasons: list[str] = []
         held: list[str] = []
-        commanded = self._commands_and_qp(config)
+        ik = prepared_ik(config, self.tasks, self.limits)  # the QP of these tasks and limits
+        commanded = self._commands_and_qp(config, ik)
         solution = None
         if commanded is None:  # stage by stage: each names and holds what it cannot evaluate
             states, controls, phi, goals = self.command_hands(config, reasons, held)
@@ -570,10 +571,8 @@ class Controller:
             solution = commanded[7]
         n_h = len(self.hands)
         dim = self._finger_dim
-        result = solve_ik(
+        result = ik.solve(  # solve_ik's
             config,
-            self.tasks,
-            self.limits,
             self.dt,
             solver=self.scenario.solver,
             damping=self.scenario.qp["damping"],

@@ -31,7 +31,7 @@ from dualnav.kinematics.limits import (
     planar_sector_constraints,
     safety_offsets,
 )
-from dualnav.kinematics.qp import build_ik, prepare_ik, solve_ik
+from dualnav.kinematics.qp import PreparedIK, build_ik, prepare_ik, prepared_ik, solve_ik
 from dualnav.kinematics.qp_problem import IKProblem
 from dualnav.kinematics.safety import safe_step
 from dualnav.kinematics.tasks import (
@@ -65,6 +65,7 @@ __all__ = [
     "PlaneAxes",
     "PlaneHoldTask",
     "PostureTask",
+    "PreparedIK",
     "Task",
     "build_ik",
     "cone_sector_constraints",
@@ -80,6 +81,7 @@ __all__ = [
     "plane_axes",
     "plane_normal_in_hand",
     "prepare_ik",
+    "prepared_ik",
     "safe_step",
     "safety_offsets",
     "solve_ik",

@@ -79,6 +79,21 @@ def all_within(values: FloatArray, bound: float) -> bool:
     return True
 
 
+@njit(cache=True)
+def vector_step(q: FloatArray, velocity: FloatArray, dt: float, out: FloatArray) -> bool:
+    """``out = q + velocity * dt``, as numpy evaluates it, if every velocity is finite.
+
+    One compiled pass for the check and the sum (a model whose joints all have one
+    coordinate: Pinocchio's integration is this sum).
+    """
+    for k in range(velocity.shape[0]):
+        if not math.isfinite(velocity[k]):
+            return False
+    for k in range(q.shape[0]):
+        out[k] = q[k] + velocity[k] * dt
+    return True
+
+
 def placement_view(data: pin.Data, nframes: int) -> FloatArray | None:
     """A read-only ``(nframes, 12)`` view of ``data.oMf``, or ``None`` if its layout differs.
 
@@ -436,13 +451,17 @@ class Configuration:
             The new configuration, shape ``(nq,)`` (``pin.integrate``; ``q`` is unchanged).
         """
         velocity = np.asarray(velocity, dtype=float)
-        if velocity.shape != (self.model.nv,) or not all_finite(velocity):
+        if self._vector_space and velocity.shape == self._q.shape and 0.0 < dt < math.inf:
+            q_next = np.empty(self._nv)  # the same sum as Pinocchio's, without its call
+            if vector_step(self._q, velocity, dt, q_next):
+                return q_next
+        if velocity.shape != (self._nv,) or not all_finite(velocity):
             raise InvalidParameter(
-                f"velocity has shape {velocity.shape}: expected {self.model.nv} finite numbers"
+                f"velocity has shape {velocity.shape}: expected {self._nv} finite numbers"
             )
         if not (math.isfinite(dt) and dt > 0.0):
             raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
-        if self._vector_space:  # the same sum as Pinocchio's, without its call (2.5 us)
+        if self._vector_space:
             return self._q + velocity * dt
         return pin.integrate(self.model, self._q, velocity * dt)
 

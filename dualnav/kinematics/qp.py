@@ -52,7 +52,7 @@ from dualnav.kinematics.tasks.task import Task
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["SPARSE_SOLVERS", "build_ik", "prepare_ik", "solve_ik"]
+__all__ = ["SPARSE_SOLVERS", "PreparedIK", "build_ik", "prepare_ik", "prepared_ik", "solve_ik"]
 
 #: Largest constraint violation [velocity units] accepted from a solver.
 FEASIBILITY_TOLERANCE = 1e-6
@@ -77,8 +77,15 @@ RELAXED_SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
 MAX_CACHED_PROBLEMS = 8
 
 
-class _Cached:
-    """A problem and the solvers set up for it."""
+class PreparedIK:
+    """A problem and the solvers set up for it: what :func:`solve_ik` keeps between calls.
+
+    Made by :func:`prepared_ik`, once per configuration and list of tasks and limits.
+
+    Attributes:
+        problem: the :class:`~dualnav.kinematics.IKProblem`.
+        checked_limits: the limits the safety step checks.
+    """
 
     def __init__(self, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
         self.problem = IKProblem(tasks, limits)
@@ -87,6 +94,11 @@ class _Cached:
         self.checked_limits = checked_limits(limits)
 
     def backend(self, solver: str, options: dict[str, Any], relaxed: bool = False) -> Backend:
+        """The solver set up for this problem (made on first use; ``relaxed``: its slack form's).
+
+        Raises:
+            InvalidParameter: the solver is not installed (the message lists those that are).
+        """
         try:
             key: Any = (solver, relaxed, *sorted(options.items())) if options else (solver, relaxed)
             hash(key)
@@ -98,16 +110,94 @@ class _Cached:
             backend = self.backends[key] = make_backend(solver, {**defaults, **options})
         return backend
 
+    def solve(
+        self,
+        configuration: Configuration,
+        dt: float,
+        solver: str = "daqp",
+        damping: float = 1e-12,
+        safety: bool = True,
+        slack_weight: float = 1e4,
+        max_halvings: int = 8,
+        assembled: bool = False,
+        solution: FloatArray | None = None,
+        **solver_options: Any,
+    ) -> IKResult:
+        """:func:`solve_ik` on this problem at ``configuration`` (the one it was prepared at).
 
-_CACHE: weakref.WeakKeyDictionary[Configuration, dict[tuple, _Cached]] = weakref.WeakKeyDictionary()
+        The arguments are :func:`solve_ik`'s after ``limits``.
+        """
+        backend = self.backend(solver, solver_options)
+        problem = self.problem
+        if not assembled:
+            problem.assemble(configuration, dt, damping)
+        start = time.perf_counter()
+        x: FloatArray | None
+        if assembled and solution is not None:
+            x, reason = solution, ""
+        else:
+            x, reason = backend.solve(
+                problem.P,
+                problem.c,
+                problem.G,
+                problem.h,
+                problem.lb,
+                problem.ub,
+                problem.structure,
+            )
+        x, reason, active = _checked(problem, solver, x, reason)
+        status, max_slack = OPTIMAL, 0.0
+        if x is None and not problem.hard_rows.all():
+            P, c, G, h, lb, ub = problem.relaxed(slack_weight)
+            x_relaxed, reason_relaxed = self.backend(solver, solver_options, relaxed=True).solve(
+                P, c, G, h, lb, ub, problem.structure
+            )
+            nv = configuration.nv
+            if x_relaxed is not None and np.shape(x_relaxed) != c.shape:
+                reason += f"; relaxed problem: {solver} returned a solution of shape "
+                reason += f"{np.shape(x_relaxed)}"
+            elif x_relaxed is not None and np.isfinite(x_relaxed).all():
+                x, status = np.array(x_relaxed[:nv], dtype=float), RELAXED
+                max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
+                slacks, _, active = problem.check_and_clip(x, ACTIVE_TOLERANCE)
+                reason += _relaxed_rows(problem, slacks[: 2 * nv], x_relaxed[nv:])
+            else:
+                reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
+        if x is None:
+            x, status = np.zeros(configuration.nv), ZERO
+        solve_time = time.perf_counter() - start
+        q_next, scale = None, 1.0
+        if safety:
+            # x lies within every limit's bounds here (clipped, or zero)
+            q_next, scale = safe_step(configuration, x, dt, self.checked_limits, max_halvings)
+            x = scale * x
+        return IKResult.from_solver(  # x: a finite float (nv,) array, checked above
+            x,
+            status,
+            q_next,
+            solver=solver,
+            reason=reason,
+            used_slack=status == RELAXED,
+            max_slack=max_slack,
+            active=active,
+            scale=scale,
+            solve_time=solve_time,
+        )
 
 
-def _cached(
+_CACHE: weakref.WeakKeyDictionary[Configuration, dict[tuple, PreparedIK]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def prepared_ik(
     configuration: Configuration, tasks: Sequence[Task], limits: Sequence[Limit]
-) -> _Cached:
+) -> PreparedIK:
     """The problem of these tasks and limits at this configuration, built on first use.
 
-    The entry holds the tasks and limits themselves, so their ids in the key stay theirs.
+    What :func:`solve_ik` looks up every call (a caller that also assembles or inspects
+    the problem looks it up once, and calls :meth:`PreparedIK.solve`). The entry holds the
+    tasks and limits themselves, so their ids in the key stay theirs.
     """
     problems = _CACHE.get(configuration)
     if problems is None:
@@ -117,7 +207,7 @@ def _cached(
     if entry is None:
         if len(problems) >= MAX_CACHED_PROBLEMS:
             problems.pop(next(iter(problems)))
-        entry = problems[key] = _Cached(tasks, limits)
+        entry = problems[key] = PreparedIK(tasks, limits)
     return entry
 
 
@@ -136,7 +226,7 @@ def prepare_ik(
     Raises:
         InvalidParameter: the solver is not installed (the message lists those that are).
     """
-    entry = _cached(configuration, tasks, limits)
+    entry = prepared_ik(configuration, tasks, limits)
     return entry.problem, entry.backend(solver, solver_options)
 
 
@@ -159,7 +249,7 @@ def build_ik(
     Returns:
         A problem owning copies of the arrays (``G``, ``h`` are ``None`` without rows).
     """
-    problem = _cached(configuration, tasks, limits).problem
+    problem = prepared_ik(configuration, tasks, limits).problem
     problem.assemble(configuration, dt, damping)
     G, h = (problem.G.copy(), problem.h.copy()) if problem.h.size else (None, None)
     return qpsolvers.Problem(
@@ -275,54 +365,15 @@ def solve_ik(
             Errors raised while evaluating a task or limit (e.g. an undefined heading, a
             missing frame) are modelling errors, not infeasible ticks, and are not caught.
     """
-    entry = _cached(configuration, tasks, limits)
-    backend = entry.backend(solver, solver_options)
-    problem = entry.problem
-    if not assembled:
-        problem.assemble(configuration, dt, damping)
-    start = time.perf_counter()
-    x: FloatArray | None
-    if assembled and solution is not None:
-        x, reason = solution, ""
-    else:
-        x, reason = backend.solve(
-            problem.P, problem.c, problem.G, problem.h, problem.lb, problem.ub, problem.structure
-        )
-    x, reason, active = _checked(problem, solver, x, reason)
-    status, max_slack = OPTIMAL, 0.0
-    if x is None and not problem.hard_rows.all():
-        P, c, G, h, lb, ub = problem.relaxed(slack_weight)
-        x_relaxed, reason_relaxed = entry.backend(solver, solver_options, relaxed=True).solve(
-            P, c, G, h, lb, ub, problem.structure
-        )
-        nv = configuration.nv
-        if x_relaxed is not None and np.shape(x_relaxed) != c.shape:
-            reason += f"; relaxed problem: {solver} returned a solution of shape "
-            reason += f"{np.shape(x_relaxed)}"
-        elif x_relaxed is not None and np.isfinite(x_relaxed).all():
-            x, status = np.array(x_relaxed[:nv], dtype=float), RELAXED
-            max_slack = float(np.max(x_relaxed[nv:], initial=0.0))
-            slacks, _, active = problem.check_and_clip(x, ACTIVE_TOLERANCE)
-            reason += _relaxed_rows(problem, slacks[: 2 * nv], x_relaxed[nv:])
-        else:
-            reason += f"; relaxed problem: {reason_relaxed or 'non-finite solution'}"
-    if x is None:
-        x, status = np.zeros(configuration.nv), ZERO
-    solve_time = time.perf_counter() - start
-    q_next, scale = None, 1.0
-    if safety:
-        # x lies within every limit's bounds here (clipped, or zero)
-        q_next, scale = safe_step(configuration, x, dt, entry.checked_limits, max_halvings)
-        x = scale * x
-    return IKResult.from_solver(  # x: a finite float (nv,) array, checked above
-        x,
-        status,
-        q_next,
-        solver=solver,
-        reason=reason,
-        used_slack=status == RELAXED,
-        max_slack=max_slack,
-        active=active,
-        scale=scale,
-        solve_time=solve_time,
+    return prepared_ik(configuration, tasks, limits).solve(
+        configuration,
+        dt,
+        solver,
+        damping,
+        safety,
+        slack_weight,
+        max_halvings,
+        assembled,
+        solution,
+        **solver_options,
     )

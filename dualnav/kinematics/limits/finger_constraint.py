@@ -118,7 +118,8 @@ def constraint_values(
     hands: NDArray[np.int64],
     bases: FloatArray,
     kinds: NDArray[np.int64],
-    sizes: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    per_tip: FloatArray,
+    directions: FloatArray,
     out: FloatArray,
 ) -> None:
     """The values ``c_1, c_2, c_3`` of every fingertip from the frame placements, ``(3 N,)``.
@@ -127,20 +128,21 @@ def constraint_values(
     :func:`~dualnav.kinematics.fingertip_states.relative_states`, then
     :func:`~dualnav.kinematics.limits.sector_functions.sector_constraints_into`), in one
     compiled call: the safety step evaluates them at every candidate configuration.
+    ``per_tip``: each fingertip's centre, ``d_theta``, ``d_theta^2``, ``d_min^2`` and
+    ``d_max^2``, one row each, ``(5, N)``; ``directions``: the cones' axes, ``(N, 3)``.
     """
     count = tips.shape[0]
     local, to_local = np.empty((count, 3)), np.empty((count, 3, 3))
     relative_states(placements, tips, hands, bases, local, to_local, np.empty((count, 3)))
-    center, half, half2, d_min2, d_max2, direction = sizes
     sector_constraints_into(
         local,
         kinds,
-        center,
-        half,
-        half2,
-        d_min2,
-        d_max2,
-        direction,
+        per_tip[0],
+        per_tip[1],
+        per_tip[2],
+        per_tip[3],
+        per_tip[4],
+        directions,
         False,
         out.reshape((count, 3)),
         np.empty((0, 3, 3)),
@@ -209,14 +211,21 @@ class FingerConstraint(BoundParameters, BarrierLimit):
             ],
             dtype=np.int64,
         )
-        self._sizes = (
-            np.array([getattr(t, "center", 0.0) for t in tips], dtype=float),
-            self._half,
-            self._half2,
-            self._d_min**2,
-            self._d_max2,
-            np.array([getattr(t, "direction", np.zeros(3)) for t in tips]).reshape(-1, 3),
-        )
+        # centre, d_theta, d_theta^2, d_min^2, d_max^2: one row each (one compiled argument)
+        self._per_tip = np.array(
+            [
+                [getattr(t, "center", 0.0) for t in tips],
+                self._half,
+                self._half2,
+                self._d_min**2,
+                self._d_max2,
+            ],
+            dtype=float,
+        ).reshape(5, len(tips))
+        self._directions = np.array(
+            [getattr(t, "direction", np.zeros(3)) for t in tips], dtype=float
+        ).reshape(-1, 3)
+        self._sizes = (*self._per_tip, self._directions)
         self._custom = [i for i, t in enumerate(tips) if t.function is not None]
 
     @classmethod
@@ -371,7 +380,8 @@ class FingerConstraint(BoundParameters, BarrierLimit):
             hands,
             self.fingertip_set.bases,
             self._kinds,
-            self._sizes,
+            self._per_tip,
+            self._directions,
             flat,
         )
         self._values.put(configuration, flat)
