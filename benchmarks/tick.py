@@ -15,7 +15,9 @@ installed QP solver. In the same run:
   a small circle, set outside the timed part;
 * the stages of our tick timed separately on the same loop, with the controller's own
   methods: the hands (measure, law, twist targets), the fingertips (measure, law (12),
-  targets), build the QP, solve it, integrate (with the safety step);
+  targets), build the QP, solve it, integrate (with the safety step), and "one call": what
+  the tick runs instead of the first four (``control.tick_kernel``: the hands and the
+  fingertips commanded, the QP built and the solver's first pass, in one compiled call);
 * the default solver again with the garbage collector disabled in its timed loop;
 * the slope of the median tick against the number of fingertip agents (alex with 1 to 5
   fingers per hand), and of the minima and of the sum of the stages' medians (steadier:
@@ -50,7 +52,7 @@ import qpsolvers  # noqa: E402
 
 from dualnav.control.controller import Controller  # noqa: E402
 from dualnav.control.robot_scenario import load_robot_scenario  # noqa: E402
-from dualnav.kinematics import prepare_ik, safe_step  # noqa: E402
+from dualnav.kinematics import prepare_ik, prepared_ik, safe_step  # noqa: E402
 from dualnav.kinematics.safety import checked_limits  # noqa: E402
 from dualnav.robot_models import load_robot  # noqa: E402
 from dualnav.robot_models.loader import BUNDLED  # noqa: E402
@@ -202,7 +204,7 @@ class DualnavLoop:
 class StageLoop:
     """The stages of a tick timed one by one, along the controller's own closed loop."""
 
-    STAGES = ("hands", "fingers", "build QP", "solve", "integrate")
+    STAGES = ("hands", "fingers", "build QP", "solve", "integrate", "one call")
 
     def __init__(self, robot: Any, name: str) -> None:
         text = scenario_text(robot, name, DEFAULT_SOLVER)
@@ -219,6 +221,7 @@ class StageLoop:
         controller, problem, backend = self.controller, self.problem, self.backend
         config, dt, clock = controller.configuration, controller.dt, time.perf_counter
         damping = controller.scenario.qp["damping"]
+        tasks, limits = controller.tasks, controller.limits
         for _ in range(ticks):
             tick = controller.step(self.q)  # the closed loop's own tick
             t0 = clock()
@@ -243,9 +246,12 @@ class StageLoop:
             velocity = tick.velocity if x is None else np.clip(x, problem.lb, problem.ub)
             safe_step(config, velocity, dt, self.checked_limits)
             t5 = clock()
+            # what the tick runs instead of the first four: one compiled call (tick_kernel)
+            controller._commands_and_qp(config, prepared_ik(config, tasks, limits))
+            t6 = clock()
             if timed:
                 for key, a, b in zip(
-                    self.STAGES, (t0, t1, t2, t3, t4), (t1, t2, t3, t4, t5), strict=True
+                    self.STAGES, (t0, t1, t2, t3, t4, t5), (t1, t2, t3, t4, t5, t6), strict=True
                 ):
                     self.times[key].append(b - a)
             self.q = tick.q_next
@@ -349,7 +355,7 @@ def slope(ticks: int, warmup: int) -> dict[str, Any]:
     # Each closed loop follows its own trajectory (the QP's active set, hence the solver's
     # work, differs with the number of fingers), so the medians of whole ticks scatter by
     # tens of us; the minima and the sum of the stages' medians are steadier estimates.
-    stage_sums = [sum(s.values()) for s in stage_us]
+    stage_sums = [sum(v for k, v in s.items() if k != "one call") for s in stage_us]
     return {
         "fingertips": counts,
         "median_us": ticks_us,
@@ -436,13 +442,16 @@ def main() -> None:
                 f"({fastest['solver']}): ratio {entry['ratio_median']:.2f} (of the minima "
                 f"{entry['ratio_min']:.2f})"
             )
-    print("\n# stages of the tick, default solver (median / p99 / min, us)")
+    print(
+        "\n# stages of the tick one by one, default solver (median / p99 / min, us); the tick "
+        'runs the first four as "one call" (hands to the solver\'s first pass)'
+    )
     for name, entry in results["robots"].items():
         parts = "  ".join(
             f"{k} {v['median_us']:.0f}/{v['p99_us']:.0f}/{v['min_us']:.0f}"
             for k, v in entry["stages"].items()
         )
-        total = sum(v["median_us"] for v in entry["stages"].values())
+        total = sum(v["median_us"] for k, v in entry["stages"].items() if k != "one call")
         print(
             f"{name:<20}{parts}  (sum of medians {total:.0f}; full tick "
             f"{entry['dualnav']['median_us']:.0f})"

@@ -49,4 +49,11 @@ def test_the_tick_benchmark_writes_the_documented_json(tmp_path):
             assert _summary_ok(ours), solver
             # the accuracy bar of the issue, along the benchmark's closed loop
             assert ours["worst_joint_margin"] >= -1e-9 and ours["worst_finger_margin"] >= 0.0
-        assert set(entry["stages"]) == {"hands", "fingers", "build QP", "solve", "integrate"}
+        assert set(entry["stages"]) == {
+            "hands",
+            "fingers",
+            "build QP",
+            "solve",
+            "integrate",
+            "one call",
+        }

@@ -217,3 +217,47 @@ def test_the_safety_step_refuses_margins_that_change_size_and_nan_margins():
             return np.array([np.nan])
 
     assert safe_step(configuration, velocity + 0.1, DT, [Undefined()])[1] == 0.0  # refused
+
+
+def test_the_safety_steps_compiled_check_gives_compute_margins_values_and_defers_to_them():
+    """Candidates checked through `compiled_margins` are `compute_margins` bit for bit; a
+    custom limit, a subclass overriding the values, or a custom set function is read through
+    `compute_margins` (the compiled check is not asked of them)."""
+    from dualnav.kinematics.safety import SafetyCheck, collect_margins
+
+    case = INLINE_CASES[0]
+    stack = make_stack(case, inline_start(case.model))
+    fingers = stack.limits[1]
+    configuration = stack.configuration
+    rng = np.random.default_rng(5)
+    check = SafetyCheck([fingers])
+    for _ in range(20):
+        q = pin.integrate(case.model, configuration.q, rng.uniform(-0.3, 0.3, case.model.nv))
+        candidate = Configuration(case.model, q=q)
+        margins = check.candidate_margins(candidate)
+        assert check._functions is not None  # the compiled path was taken
+        assert np.array_equal(margins, collect_margins(candidate, [fingers]))
+    twice = SafetyCheck([fingers, fingers])  # two compiled functions, into their slices
+    assert np.array_equal(
+        twice.candidate_margins(candidate), collect_margins(candidate, [fingers, fingers])
+    )
+    # with a Python limit next to it, every margin through compute_margins
+    mixed = SafetyCheck([fingers, Halfspace()])
+    assert np.array_equal(
+        mixed.candidate_margins(configuration),
+        collect_margins(configuration, [fingers, Halfspace()]),
+    )
+    assert mixed._functions is None
+
+    class Shifted(type(fingers)):
+        def compute_margins(self, at):
+            return super().compute_margins(at) + 0.5
+
+    shifted = make_stack(case, inline_start(case.model)).limits[1]
+    shifted.__class__ = Shifted
+    assert shifted.compiled_margins(configuration) is None
+    assert np.allclose(
+        SafetyCheck([shifted]).candidate_margins(configuration)
+        - fingers.compute_margins(configuration),
+        0.5,
+    )

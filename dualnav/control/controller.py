@@ -174,6 +174,9 @@ class Controller:
             for h in self.hands
         ]
         self._hand_states = HandStates(self.twist_tasks)
+        # the hand separation of each Tick: between the first two hands' frames
+        frames = [self.configuration.get_frame_id(h.frame) for h in self.hands[:2]]
+        self._separation_frames = tuple(frames)
         self._build_hand_law()
         # law (7) with the built-in twist tasks: the hands' stage in one compiled call
         compiled = self.hand_law == "nonholonomic" and self._hand_states.compiled
@@ -594,9 +597,10 @@ class Controller:
         )
         separation = math.inf
         if n_h >= 2:
-            a = config.frame_views(self.hands[0].frame)[0]
-            b = config.frame_views(self.hands[1].frame)[0]
-            separation = math.dist(a.tolist(), b.tolist())  # floats: 5x faster, same value
+            placements, (first, second) = config.placements(), self._separation_frames
+            separation = math.dist(  # floats: 5x faster, same value
+                placements[first, 9:12].tolist(), placements[second, 9:12].tolist()
+            )
         return Tick(
             q=q,
             velocity=result.velocity,

@@ -47,7 +47,7 @@ from dualnav.kinematics.ik_result import OPTIMAL, RELAXED, ZERO, IKResult
 from dualnav.kinematics.limits.limit import Limit
 from dualnav.kinematics.qp_backends import SPARSE_SOLVERS, Backend, make_backend
 from dualnav.kinematics.qp_problem import IKProblem
-from dualnav.kinematics.safety import checked_limits, safe_step
+from dualnav.kinematics.safety import SafetyCheck, checked_limits
 from dualnav.kinematics.tasks.task import Task
 
 FloatArray = NDArray[np.float64]
@@ -85,6 +85,7 @@ class PreparedIK:
     Attributes:
         problem: the :class:`~dualnav.kinematics.IKProblem`.
         checked_limits: the limits the safety step checks.
+        safety: their safety step (:class:`~dualnav.kinematics.safety.SafetyCheck`).
     """
 
     def __init__(self, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
@@ -92,6 +93,7 @@ class PreparedIK:
         self.backends: dict[Any, Backend] = {}
         # the command is clipped to the bounds: limits exact inside them need no check
         self.checked_limits = checked_limits(limits)
+        self.safety = SafetyCheck(self.checked_limits)
 
     def backend(self, solver: str, options: dict[str, Any], relaxed: bool = False) -> Backend:
         """The solver set up for this problem (made on first use; ``relaxed``: its slack form's).
@@ -169,7 +171,7 @@ class PreparedIK:
         q_next, scale = None, 1.0
         if safety:
             # x lies within every limit's bounds here (clipped, or zero)
-            q_next, scale = safe_step(configuration, x, dt, self.checked_limits, max_halvings)
+            q_next, scale = self.safety.step(configuration, x, dt, max_halvings)
             x = scale * x
         return IKResult.from_solver(  # x: a finite float (nv,) array, checked above
             x,

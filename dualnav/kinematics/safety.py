@@ -24,6 +24,7 @@ inside bounds that contain 0.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -76,6 +77,90 @@ def _all_at_least(margins: FloatArray, floor: FloatArray) -> bool:
     return True
 
 
+class SafetyCheck:
+    """The safety step of one list of limits, kept between ticks (:func:`safe_step`).
+
+    The first candidate of a tick is checked, when every limit has compiled margins
+    (:meth:`~dualnav.kinematics.Limit.compiled_margins`, asked once per model), by calling
+    those functions on the candidate's frame placements: the values
+    :meth:`~dualnav.kinematics.Limit.compute_margins` would return, without its Python
+    work per call. Otherwise, and for every halving, through ``compute_margins``.
+
+    Args:
+        limits: the limits whose margins must stay acceptable.
+    """
+
+    def __init__(self, limits: Sequence[Limit]) -> None:
+        self.limits = list(limits)
+        self._model: object = None
+        self._functions: list[tuple[Any, tuple, slice]] | None = None
+        self._size = 0
+
+    def _bind(self, configuration: Configuration) -> None:
+        functions: list[tuple[Any, tuple, slice]] = []
+        start = 0
+        for limit in self.limits:
+            compiled = limit.compiled_margins(configuration)
+            if compiled is None:
+                break
+            size = len(limit.margin_names())
+            functions.append((compiled[0], compiled[1], slice(start, start + size)))
+            start += size
+        complete = len(functions) == len(self.limits)
+        self._functions, self._size = (functions if complete else None), start
+        self._model = configuration.model
+
+    def candidate_margins(self, candidate: Configuration) -> FloatArray:
+        """Every limit's margins at ``candidate``, concatenated, shape ``(p,)``."""
+        if candidate.model is not self._model:
+            self._bind(candidate)
+        functions = self._functions
+        if functions is None:
+            return collect_margins(candidate, self.limits)
+        margins = np.empty(self._size)
+        placements = candidate.placements()
+        if len(functions) == 1:
+            function, arguments, _ = functions[0]
+            function(placements, *arguments, margins)
+        else:
+            for function, arguments, rows in functions:
+                function(placements, *arguments, margins[rows])
+        return margins
+
+    def step(
+        self, configuration: Configuration, velocity: FloatArray, dt: float, max_halvings: int = 8
+    ) -> tuple[FloatArray, float]:
+        """:func:`safe_step` with these limits."""
+        velocity = np.asarray(velocity, dtype=float)
+        if not self.limits:  # nothing to check: the step as commanded
+            return configuration.integrate(velocity, dt), 1.0
+        floor = None  # min(margins now, 0): needed only when a candidate's margin is negative
+        candidate = configuration.scratch()
+        q_next = configuration.integrate(velocity, dt)
+        candidate.update_placements(q_next)
+        margins = self.candidate_margins(candidate)
+        if _all_nonnegative(margins):  # >= floor, which is <= 0 (a NaN margin is neither)
+            return q_next, 1.0
+        scale = 1.0
+        for _ in range(max_halvings + 1):
+            if scale != 1.0:  # the velocity halved
+                q_next = configuration.integrate(scale * velocity, dt)
+                candidate.update_placements(q_next)
+                margins = collect_margins(candidate, self.limits)
+            if floor is None:
+                floor = np.minimum(collect_margins(configuration, self.limits), 0.0)
+                if floor.shape != margins.shape:
+                    raise InvalidParameter(
+                        f"the limits' margins: {floor.size} at the configuration, "
+                        f"{margins.size} at the candidate: expected the same number "
+                        "(compute_margins)"
+                    )
+            if _all_at_least(margins, floor):
+                return q_next, scale
+            scale *= 0.5
+        return np.array(configuration.q), 0.0
+
+
 def safe_step(
     configuration: Configuration,
     velocity: FloatArray,
@@ -96,26 +181,4 @@ def safe_step(
         ``(q_next, scale)``: the accepted configuration ``q \oplus s\,\dot q\,\Delta t``,
         shape ``(nq,)``, and the scale ``s`` in ``{1, 1/2, ..., 2^{-max_halvings}, 0}``.
     """
-    velocity = np.asarray(velocity, dtype=float)
-    if not limits:  # nothing to check: the step as commanded
-        return configuration.integrate(velocity, dt), 1.0
-    floor = None  # min(margins now, 0): needed only when a candidate's margin is negative
-    candidate = configuration.scratch()
-    scale = 1.0
-    for _ in range(max_halvings + 1):
-        q_next = configuration.integrate(velocity if scale == 1.0 else scale * velocity, dt)
-        candidate.update_placements(q_next)
-        margins = collect_margins(candidate, limits)
-        if floor is None:
-            if _all_nonnegative(margins):  # >= floor, which is <= 0 (a NaN margin is neither)
-                return q_next, scale
-            floor = np.minimum(collect_margins(configuration, limits), 0.0)
-            if floor.shape != margins.shape:
-                raise InvalidParameter(
-                    f"the limits' margins: {floor.size} at the configuration, {margins.size} "
-                    "at the candidate: expected the same number (compute_margins)"
-                )
-        if _all_at_least(margins, floor):
-            return q_next, scale
-        scale *= 0.5
-    return np.array(configuration.q), 0.0
+    return SafetyCheck(limits).step(configuration, velocity, dt, max_halvings)

@@ -225,7 +225,8 @@ class FingerConstraint(BoundParameters, BarrierLimit):
         self._directions = np.array(
             [getattr(t, "direction", np.zeros(3)) for t in tips], dtype=float
         ).reshape(-1, 3)
-        self._sizes = (*self._per_tip, self._directions)
+        center, half, half2, d_min2, d_max2 = self._per_tip  # views of its rows
+        self._sizes = (center, half, half2, d_min2, d_max2, self._directions)
         self._custom = [i for i, t in enumerate(tips) if t.function is not None]
 
     @classmethod
@@ -360,6 +361,18 @@ class FingerConstraint(BoundParameters, BarrierLimit):
             margins,
         )
         return margins
+
+    def compiled_margins(self, configuration: Configuration) -> tuple[Any, tuple] | None:
+        """:func:`constraint_values` and its arguments (no custom function, this class only)."""
+        if (
+            self._custom
+            or not self.fingertips
+            or not inherits(self, FingerConstraint, ("_evaluate", "compute_margins"))
+        ):
+            return None
+        tips, hands, _ = self.fingertip_set.indices(configuration)
+        arguments = (tips, hands, self.fingertip_set.bases, self._kinds, self._per_tip)
+        return constraint_values, (*arguments, self._directions)
 
     def compute_margins(self, configuration: Configuration) -> FloatArray:
         """The values ``c_1, c_2, c_3`` of every fingertip, shape ``(3 n,)``."""

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
@@ -117,6 +117,17 @@ class Limit(ABC):
         ``None`` (this default): the QP calls :meth:`compute_qp_bounds` and
         :meth:`compute_qp_inequalities` at every tick. A built-in limit returns its term
         (bounds, or a fixed number of rows), for its own class only, once per model.
+        """
+        return None
+
+    def compiled_margins(self, configuration: Configuration) -> tuple[Any, tuple] | None:
+        """:meth:`compute_margins` as a compiled function, for the safety step's candidates.
+
+        ``None`` (this default): the safety step calls :meth:`compute_margins`. A built-in
+        limit returns ``(function, arguments)`` for its own class only, once per model:
+        ``function(placements, *arguments, out)`` writes its margins at a configuration's
+        frame placements (:meth:`~dualnav.kinematics.Configuration.placements`) into
+        ``out`` ``(p,)``, the values :meth:`compute_margins` returns there.
         """
         return None
 
