@@ -265,6 +265,7 @@ class Controller:
         self.tasks: list[Any] = tasks.all
         nv = self.robot.model.nv  # the minimizer's scratch of _commands_and_qp
         self._minimizer = (np.empty((nv, nv)), np.empty(nv, dtype=np.int64), np.empty(nv))
+        self._one_call: tuple = (None, None, ())  # (arrays, backend, the call's arguments)
         # what control.targets.finger_commands measures the fingertips with (their frames)
         self._tip_ids = (
             constraint.fingertip_set.indices(self.configuration)[:2] if constraint else None
@@ -494,61 +495,74 @@ class Controller:
         ``None`` when it does not apply, or when an agent must be held or a term could not
         be evaluated (the stages then run one by one, and report it).
         """
-        constraint, task = self.finger_constraint, self.finger_task
-        if self._hand_ids is None or self._tip_ids is None or constraint is None or task is None:
+        if self._hand_ids is None or self._tip_ids is None or self.finger_task is None:
             return None
-        problem, backend = ik.problem, ik.backend(self.scenario.solver, {})
-        arrays = problem.compiled_inputs(config)
-        if arrays is None:
+        problem = ik.problem
+        compiled = problem.compiled_inputs(config)
+        if compiled is None:
             return None
-        inputs, outputs = arrays
+        (joint, placements, q), arrays = compiled
+        backend = ik.backend(self.scenario.solver, {})
+        if self._one_call[0] is not arrays or self._one_call[1] is not backend:
+            self._one_call = (arrays, backend, self._one_call_arguments(arrays, backend))
         n_h, n_f = len(self.hands), len(self.fingers)
+        # every entry written by the call, except the 3-D columns of planar fingers' controls
         states, controls, phi, goals = (
             np.empty((n_h, 3)),
-            np.zeros((n_h, 2)),
-            np.ones(n_h),
-            np.zeros((n_h, 3)),
+            np.empty((n_h, 2)),
+            np.empty(n_h),
+            np.empty((n_h, 3)),
         )
         positions, finger_controls = np.empty((n_f, 3)), np.zeros((n_f, self._finger_dim))
-        finger_phi, status, values, others = self._finger_status
-        sc = self.scenario
-        code, term_status, term = commands_and_qp(  # type: ignore[call-arg]
-            inputs[6],  # the placements
+        code, term_status, term = commands_and_qp(
+            placements,
+            joint,
+            q,
+            self.scenario.qp["damping"],
+            states,
+            controls,
+            phi,
+            goals,
+            np.empty(n_h, dtype=np.int64),
+            positions,
+            finger_controls,
+            *self._one_call[2],
+        )
+        if code not in (SOLVED, ASSEMBLED):
+            return None
+        problem.compiled_assembled(config, self.dt, term_status, term)
+        solution = self._minimizer[2] if code == SOLVED else None  # solve_ik copies it
+        finger_phi = self._finger_status[0].copy()
+        return states, controls, phi, goals, positions, finger_controls, finger_phi, solution
+
+    def _one_call_arguments(self, arrays: tuple, backend: Any) -> tuple:
+        """:func:`.tick_kernel.commands_and_qp`' arguments after the tick's own arrays.
+
+        The same objects tick after tick (the tasks' parameters are views of the problem's
+        ``arrays``: :meth:`~dualnav.kinematics.IKProblem.compiled_inputs`): made again when
+        the problem is laid out again or the solver changes.
+        """
+        sc, constraint, task = self.scenario, self.finger_constraint, self.finger_task
+        assert constraint is not None and task is not None and self._tip_ids is not None
+        return (
             self._hand_ids,
             tuple(twist.compiled_parameters for twist in self.twist_tasks),
             self.hand_nav.kernel_args,
             sc.hand_max_speed,
             sc.hand_max_turn_rate,
-            states,
-            controls,
-            phi,
-            goals,
-            np.zeros(n_h, dtype=np.int64),
             *self._tip_ids,
             constraint.fingertip_set.bases,
             self._finger_spans,
             tuple(law.kernel_args for law, _ in self.finger_laws),
             tuple(-law.params.K for law, _ in self.finger_laws),
             sc.finger_max_speed,
-            positions,
-            finger_controls,
             task._feedforward.reshape(-1, 3),
-            finger_phi,
-            status,
-            values,
-            others,
-            *inputs,
+            *self._finger_status,
             self.dt,
-            sc.qp["damping"],
-            *outputs,
             backend.first_pass_minimizer,
             *self._minimizer,
+            *arrays,
         )
-        if code not in (SOLVED, ASSEMBLED):
-            return None
-        problem.compiled_assembled(config, self.dt, term_status, term)
-        solution = self._minimizer[2] if code == SOLVED else None  # solve_ik copies it
-        return states, controls, phi, goals, positions, finger_controls, finger_phi.copy(), solution
 
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.

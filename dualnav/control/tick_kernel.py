@@ -57,16 +57,21 @@ TERM_FAILED = 3
 @njit(cache=True)
 def commands_and_qp(  # noqa: D417 - the arguments are the three functions', described there
     placements: np.ndarray,
-    hand_frames: np.ndarray,
-    hand_parameters: tuple,
-    hand_law: np.ndarray,
-    max_speed: float,
-    max_turn_rate: float,
+    joint: np.ndarray,
+    q: np.ndarray,
+    damping: float,
     states: np.ndarray,
     controls: np.ndarray,
     phi: np.ndarray,
     goals: np.ndarray,
     hand_status: np.ndarray,
+    positions: np.ndarray,
+    finger_controls: np.ndarray,
+    hand_frames: np.ndarray,
+    hand_parameters: tuple,
+    hand_law: np.ndarray,
+    max_speed: float,
+    max_turn_rate: float,
     tips: np.ndarray,
     tip_hands: np.ndarray,
     bases: np.ndarray,
@@ -74,23 +79,21 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     finger_laws: tuple,
     finger_gains: tuple,
     finger_max_speed: float,
-    positions: np.ndarray,
-    finger_controls: np.ndarray,
     feedforward: np.ndarray,
     finger_phi: np.ndarray,
     finger_status: np.ndarray,
     finger_values: np.ndarray,
     finger_others: np.ndarray,
+    dt: float,
+    minimize: bool,
+    factor: np.ndarray,
+    last: np.ndarray,
+    x: np.ndarray,
     layout: np.ndarray,
     ints: np.ndarray,
     consts: np.ndarray,
     live: np.ndarray,
     masks: np.ndarray,
-    joint: np.ndarray,
-    term_placements: np.ndarray,
-    q: np.ndarray,
-    dt: float,
-    damping: float,
     P: np.ndarray,
     c: np.ndarray,
     G: np.ndarray,
@@ -99,25 +102,28 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     ub: np.ndarray,
     values: np.ndarray,
     columns: np.ndarray,
-    minimize: bool,
-    factor: np.ndarray,
-    last: np.ndarray,
-    x: np.ndarray,
 ) -> tuple[int, int, int]:
     r"""The hands' and fingertips' stages, then the QP's assembly and its minimizer.
 
     Args:
-        placements ... hand_status: :func:`~dualnav.control.targets.hand_commands`'
-            arguments (``hand_parameters``: the twist tasks' ``compiled_parameters``).
-        tips ... finger_others: :func:`~dualnav.control.targets.finger_commands`'
-            arguments after ``placements``, without ``dt`` (``feedforward``: the fingertip
-            task's, ``(F, 3)``).
-        layout ... columns: :func:`~dualnav.kinematics.term_kernel.assemble_terms`'
-            arguments (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`, ``dt`` and
-            ``damping`` between them).
+        placements, joint, q: the configuration's frame placements, joint Jacobians and
+            ``q`` (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`' state).
+        damping: ``\mu`` of the QP.
+        states, controls, phi, goals, hand_status: outputs of
+            :func:`~dualnav.control.targets.hand_commands`.
+        positions, finger_controls: outputs of
+            :func:`~dualnav.control.targets.finger_commands`.
+        hand_frames ... max_turn_rate: ``hand_commands``' other arguments
+            (``hand_parameters``: the twist tasks' ``compiled_parameters``).
+        tips ... finger_others: ``finger_commands``' other arguments (``feedforward``:
+            the fingertip task's, ``(F, 3)``).
+        dt: the control period [s].
         minimize: try the minimizer (the solver's own first pass: ``daqp``'s).
         factor, last, x: :func:`~dualnav.kinematics.qp_unconstrained.bounded_minimizer`'s
             scratch ``(nv, nv)``, ``(nv,)`` and its output ``(nv,)``.
+        layout ... columns: the problem's arrays for
+            :func:`~dualnav.kinematics.term_kernel.assemble_terms`
+            (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`).
 
     Returns:
         ``(code, status, term)``: :data:`SOLVED` (the QP's solution in ``x``),
@@ -168,7 +174,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         live,
         masks,
         joint,
-        term_placements,
+        placements,
         q,
         dt,
         damping,

@@ -140,6 +140,7 @@ class IKProblem:
         self._task_sizes: tuple[int, ...] | None = None
         self._row_sizes: tuple[int, ...] = ()
         self._compiled_only = False  # set by _prepare
+        self._compiled_arrays: tuple | None = None  # compiled_inputs' arrays, per layout
 
     def _prepare(self, configuration: Configuration) -> None:
         """Split the tasks and limits into compiled terms and Python ones, for this model."""
@@ -293,31 +294,38 @@ class IKProblem:
         writes a task's parameters then calls ``assemble_terms`` reads what it wrote.
 
         Returns:
-            ``(inputs, outputs)``: the arguments before ``dt`` and ``damping``
-            (``layout, ints, consts, live, masks, joint Jacobians, placements, q``) and
-            after them (``P, c, G, h, lb, ub, values, columns``); ``None`` otherwise (the
-            caller then uses :meth:`assemble`). After the call, :meth:`compiled_assembled`.
+            ``(state, arrays)``: the configuration's ``(joint Jacobians, placements, q)``
+            and the problem's ``(layout, ints, consts, live, masks, P, c, G, h, lb, ub,
+            values, columns)`` (one tuple, the same object as long as the layout holds);
+            ``None`` otherwise (the caller then uses :meth:`assemble`). After the call,
+            :meth:`compiled_assembled`.
         """
         if not self._compiled_only or self._task_sizes is None:
             return None
         if configuration.model is not self._model:
             return None
         plan = self.plan
-        live = plan.live()
-        if live is not plan.own_live:
+        if plan.live() is not plan.own_live:
             return None
-        inputs = (
-            plan.layout,
-            plan.ints,
-            plan.consts,
-            live,
-            plan.masks,
-            configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS,
-            configuration.placements(),
-            configuration.q,
-        )
-        outputs = (self.P, self.c, self.G, self.h, self.lb, self.ub, plan.values, self._columns)
-        return inputs, outputs
+        arrays = self._compiled_arrays
+        if arrays is None or arrays[0] is not plan.layout:
+            arrays = self._compiled_arrays = (
+                plan.layout,
+                plan.ints,
+                plan.consts,
+                plan.own_live,
+                plan.masks,
+                self.P,
+                self.c,
+                self.G,
+                self.h,
+                self.lb,
+                self.ub,
+                plan.values,
+                self._columns,
+            )
+        joint = configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS
+        return (joint, configuration.placements(), configuration.q), arrays
 
     def compiled_assembled(
         self, configuration: Configuration, dt: float, status: int, term: int
