@@ -171,29 +171,72 @@ def test_the_one_call_tick_leaves_a_held_hand_and_python_limits_to_the_stages():
     assert taken[0] == 0  # the obstacle rows are a Python limit: no one-call tick
 
 
-def test_the_one_call_tick_reads_what_the_stages_wrote_and_falls_back_on_a_replaced_array():
+def test_the_one_call_tick_reads_what_the_stages_wrote_into_the_tasks_own_arrays():
     fused, staged, taken = fused_and_staged("dualnav-bimanual", builtin_text("robot", "grasp"))
     q = fused.q0
     for _ in range(3):
         q = fused.step(q).q_next
         staged.step(q)
-    from dualnav.kinematics import prepare_ik
-
-    problem, _ = prepare_ik(fused.configuration, fused.tasks, fused.limits, "daqp")
-    plan = problem.plan
-    # every owner's parameters are views of the plan's array: the assembly reads them as is
-    assert plan.live() is plan.own_live
-    for owner in plan.owners:
-        assert np.shares_memory(owner.compiled_parameters, plan.own_live)
-    # a task whose parameters are replaced (what a copy does) is concatenated: the one call
-    # no longer applies, and the stages see the new array
+    # the tasks keep their own arrays: one a caller holds is the task's
     twist = fused.twist_tasks[0]
-    twist.compiled_parameters = twist.compiled_parameters.copy()
-    twist._rebind_parameters(own_copy=False)
+    held = twist.compiled_parameters
+    fused.step(q)
+    assert twist.compiled_parameters is held and twist._command is not None
+    assert held[4] == twist._command[0]  # the command the call wrote, read by the task
+    # a task whose array is replaced (what a copy's re-binding does) is read anew
+    for controller in (fused, staged):
+        task = controller.twist_tasks[0]
+        task.compiled_parameters = task.compiled_parameters.copy()
+        task._rebind_parameters(own_copy=False)
     before = taken[0]
-    a, b = fused.step(q), staged.step(q)
-    assert taken[0] == before and plan.live() is not plan.own_live
-    assert_same_tick(a, b)
+    for _ in range(3):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    assert taken[0] == before + 3
+
+
+def test_the_one_call_tick_sees_what_is_changed_between_ticks():
+    """New laws (as benchmarks/soak.py sets goals), dt, an in-place edit of a held array."""
+    from dataclasses import replace
+
+    from dualnav.control.agents import build_hand_navigation
+    from dualnav.control.robot_scenario import HandGoal
+
+    fused, staged, taken = fused_and_staged("dualnav-bimanual", builtin_text("robot", "grasp"))
+    # held by the caller since before the first solve
+    held_costs = [c.hold_tasks[0].cost for c in (fused, staged)]
+    q = fused.q0
+    for _ in range(5):
+        a, b = fused.step(q), staged.step(q)
+        q = a.q_next
+    for controller, held in zip((fused, staged), held_costs, strict=True):
+        first = controller.hand_names[0]
+        hands = {**controller.scenario.hands, first: HandGoal(goal=(0.2, 0.1, -3.0))}
+        scenario = replace(controller.scenario, hands=hands)
+        controller.hand_nav = build_hand_navigation(
+            scenario, controller.hand_names, controller.hand_states0
+        )[1]
+        controller.dt = 0.5 * controller.dt
+        held *= 2.0  # in place: the task reads it
+    before = taken[0]
+    for _ in range(10):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    assert taken[0] == before + 10
+    assert np.allclose(a.hand_goals[0], [0.2, 0.1, -3.0])
+    assert fused.hold_tasks[0].cost is held_costs[0]
+
+
+def test_the_one_call_tick_leaves_bad_values_to_the_stages_errors():
+    fused, staged, _ = fused_and_staged("dualnav-bimanual", builtin_text("robot", "grasp"))
+    q = fused.q0
+    for controller in (fused, staged):
+        controller.step(q)
+        controller.scenario.qp["damping"] = float("nan")
+        with pytest.raises(InvalidParameter, match="damping = nan"):
+            controller.step(q)
 
 
 def test_a_solution_handed_to_solve_ik_is_checked_as_a_solvers():
@@ -218,3 +261,21 @@ def test_a_solution_handed_to_solve_ik_is_checked_as_a_solvers():
     result = solve_ik(*args, solution=bad, **kwargs)
     assert "violates the constraints" in result.info.reason
     assert np.all(result.velocity <= problem.ub) and np.all(result.velocity >= problem.lb)
+
+
+def test_the_one_call_tick_still_applies_after_another_problem_used_its_tasks():
+    from dualnav.kinematics import Configuration, solve_ik
+
+    fused, staged, taken = fused_and_staged("dualnav-bimanual", builtin_text("robot", "grasp"))
+    q = fused.q0
+    for _ in range(3):
+        a, b = fused.step(q), staged.step(q)
+        q = a.q_next
+    other = Configuration(fused.robot.model, q=fused.q0)
+    solve_ik(other, fused.tasks, fused.limits, fused.dt)  # the same tasks, another problem
+    before = taken[0]
+    for _ in range(5):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    assert taken[0] == before + 5

@@ -261,3 +261,16 @@ def test_the_safety_steps_compiled_check_gives_compute_margins_values_and_defers
         - fingers.compute_margins(configuration),
         0.5,
     )
+
+
+def test_the_safety_step_refuses_a_negative_or_fractional_number_of_halvings():
+    from dualnav.kinematics import safe_step
+
+    case = INLINE_CASES[0]
+    configuration = Configuration(case.model, q=inline_start(case.model))
+    velocity = np.zeros(case.model.nv)
+    for bad in (-1, 2.5):
+        with pytest.raises(InvalidParameter, match=f"max_halvings = {bad!r}"):
+            safe_step(configuration, velocity, DT, [Halfspace()], bad)
+    with pytest.raises(TypeError):  # as before the compiled integration: not a scalar step
+        configuration.integrate(velocity, np.array([DT]))

@@ -52,7 +52,7 @@ from dualnav.control.targets import (
     hand_commands,
     saturate_unicycle,
 )
-from dualnav.control.tick_kernel import ASSEMBLED, SOLVED, commands_and_qp
+from dualnav.control.tick_kernel import CompiledTick
 from dualnav.control.velocity_hold import hold_velocity
 from dualnav.errors import ConstraintViolation, InvalidParameter, ScenarioError
 from dualnav.kinematics import (
@@ -263,9 +263,7 @@ class Controller:
             tasks.posture,
         )
         self.tasks: list[Any] = tasks.all
-        nv = self.robot.model.nv  # the minimizer's scratch of _commands_and_qp
-        self._minimizer = (np.empty((nv, nv)), np.empty(nv, dtype=np.int64), np.empty(nv))
-        self._one_call: tuple = (None, None, ())  # (arrays, backend, the call's arguments)
+        self._compiled_tick = CompiledTick(self)
         # what control.targets.finger_commands measures the fingertips with (their frames)
         self._tip_ids = (
             constraint.fingertip_set.indices(self.configuration)[:2] if constraint else None
@@ -486,83 +484,13 @@ class Controller:
                         held_agents.append(self.fingers[idx[j]].label)
 
     def _commands_and_qp(self, config: Configuration, ik: PreparedIK) -> tuple[Any, ...] | None:
-        """Stages 1-3 and the QP's assembly in one compiled call (:mod:`.tick_kernel`).
+        """Stages 1-3 and the QP's assembly in one compiled call (:class:`.CompiledTick`).
 
-        For law (7) with the built-in twist and fingertip tasks and a QP of compiled terms
-        only, once its first tick has laid it out. Returns what :meth:`command_hands` and
-        :meth:`command_fingers` return, the QP assembled at ``config``, and its solution
-        when the solver's first pass (``daqp``'s minimizer) finds it here (else ``None``);
-        ``None`` when it does not apply, or when an agent must be held or a term could not
-        be evaluated (the stages then run one by one, and report it).
+        Returns what :meth:`command_hands` and :meth:`command_fingers` return and the QP's
+        solution (or ``None`` for the solver to find it); ``None`` when the call does not
+        apply or an agent must be held (the stages then run one by one).
         """
-        if self._hand_ids is None or self._tip_ids is None or self.finger_task is None:
-            return None
-        problem = ik.problem
-        compiled = problem.compiled_inputs(config)
-        if compiled is None:
-            return None
-        (joint, placements, q), arrays = compiled
-        backend = ik.backend(self.scenario.solver, {})
-        if self._one_call[0] is not arrays or self._one_call[1] is not backend:
-            self._one_call = (arrays, backend, self._one_call_arguments(arrays, backend))
-        n_h, n_f = len(self.hands), len(self.fingers)
-        # every entry written by the call, except the 3-D columns of planar fingers' controls
-        states, controls, phi, goals = (
-            np.empty((n_h, 3)),
-            np.empty((n_h, 2)),
-            np.empty(n_h),
-            np.empty((n_h, 3)),
-        )
-        positions, finger_controls = np.empty((n_f, 3)), np.zeros((n_f, self._finger_dim))
-        code, term_status, term = commands_and_qp(
-            placements,
-            joint,
-            q,
-            self.scenario.qp["damping"],
-            states,
-            controls,
-            phi,
-            goals,
-            np.empty(n_h, dtype=np.int64),
-            positions,
-            finger_controls,
-            *self._one_call[2],
-        )
-        if code not in (SOLVED, ASSEMBLED):
-            return None
-        problem.compiled_assembled(config, self.dt, term_status, term)
-        solution = self._minimizer[2] if code == SOLVED else None  # solve_ik copies it
-        finger_phi = self._finger_status[0].copy()
-        return states, controls, phi, goals, positions, finger_controls, finger_phi, solution
-
-    def _one_call_arguments(self, arrays: tuple, backend: Any) -> tuple:
-        """:func:`.tick_kernel.commands_and_qp`' arguments after the tick's own arrays.
-
-        The same objects tick after tick (the tasks' parameters are views of the problem's
-        ``arrays``: :meth:`~dualnav.kinematics.IKProblem.compiled_inputs`): made again when
-        the problem is laid out again or the solver changes.
-        """
-        sc, constraint, task = self.scenario, self.finger_constraint, self.finger_task
-        assert constraint is not None and task is not None and self._tip_ids is not None
-        return (
-            self._hand_ids,
-            tuple(twist.compiled_parameters for twist in self.twist_tasks),
-            self.hand_nav.kernel_args,
-            sc.hand_max_speed,
-            sc.hand_max_turn_rate,
-            *self._tip_ids,
-            constraint.fingertip_set.bases,
-            self._finger_spans,
-            tuple(law.kernel_args for law, _ in self.finger_laws),
-            tuple(-law.params.K for law, _ in self.finger_laws),
-            sc.finger_max_speed,
-            task._feedforward.reshape(-1, 3),
-            *self._finger_status,
-            self.dt,
-            backend.first_pass_minimizer,
-            *self._minimizer,
-            *arrays,
-        )
+        return self._compiled_tick.commands(config, ik)
 
     def step(self, q: np.ndarray) -> Tick:
         """One control tick at the measured configuration ``q``; never raises on bad luck.

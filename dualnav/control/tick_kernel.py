@@ -9,10 +9,12 @@ violated bounds held (:func:`~dualnav.kinematics.qp_unconstrained.bounded_minimi
 default backend's first pass: its solution when it satisfies the KKT conditions, checked
 again by :func:`~dualnav.kinematics.solve_ik` as any solver's). Between them nothing is done
 that the stages do not do: the commands and targets are written into the tasks'
-parameters, which are the views of the array the assembly reads
-(:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`). One call from Python instead of
-three, and none of the glue between them.
+parameters, and those tasks' parameters copied into the array the assembly reads (the
+tick's copy of every task's, :meth:`~dualnav.kinematics.IKProblem.compiled_inputs`). One
+call from Python instead of three, and none of the glue between them.
 
+:class:`CompiledTick` keeps a controller's arguments of the call between ticks (all but
+the tick's own arrays are the same objects from tick to tick) and makes the call.
 It returns :data:`SOLVED` or :data:`ASSEMBLED` when every hand and every fingertip was
 commanded and every term evaluated; otherwise the stage that did not finish, and the
 controller runs the tick stage by stage (whose Python methods name the hand, the
@@ -24,6 +26,9 @@ functions it calls (in other files), clear ``dualnav/control/__pycache__``.
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -34,6 +39,7 @@ from dualnav.kinematics.term_plan import OK
 
 __all__ = [
     "ASSEMBLED",
+    "CompiledTick",
     "FINGERS_HELD",
     "HANDS_HELD",
     "SOLVED",
@@ -60,6 +66,9 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     joint: np.ndarray,
     q: np.ndarray,
     damping: float,
+    hand_parameters: tuple,
+    finger_parameters: np.ndarray,
+    feedforward: np.ndarray,
     states: np.ndarray,
     controls: np.ndarray,
     phi: np.ndarray,
@@ -68,7 +77,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     positions: np.ndarray,
     finger_controls: np.ndarray,
     hand_frames: np.ndarray,
-    hand_parameters: tuple,
+    hand_offsets: np.ndarray,
     hand_law: np.ndarray,
     max_speed: float,
     max_turn_rate: float,
@@ -79,7 +88,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     finger_laws: tuple,
     finger_gains: tuple,
     finger_max_speed: float,
-    feedforward: np.ndarray,
+    finger_offset: int,
     finger_phi: np.ndarray,
     finger_status: np.ndarray,
     finger_values: np.ndarray,
@@ -109,14 +118,18 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         placements, joint, q: the configuration's frame placements, joint Jacobians and
             ``q`` (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`' state).
         damping: ``\mu`` of the QP.
+        hand_parameters: the twist tasks' ``compiled_parameters`` (the commands written
+            into them).
+        finger_parameters: the fingertip task's ``compiled_parameters``, of which
+            ``feedforward`` ``(F, 3)`` is a view (the targets written into it).
         states, controls, phi, goals, hand_status: outputs of
             :func:`~dualnav.control.targets.hand_commands`.
         positions, finger_controls: outputs of
             :func:`~dualnav.control.targets.finger_commands`.
-        hand_frames ... max_turn_rate: ``hand_commands``' other arguments
-            (``hand_parameters``: the twist tasks' ``compiled_parameters``).
-        tips ... finger_others: ``finger_commands``' other arguments (``feedforward``:
-            the fingertip task's, ``(F, 3)``).
+        hand_frames ... max_turn_rate: ``hand_commands``' other arguments, and
+            ``hand_offsets`` ``(H,)``: where each twist task's parameters start in ``live``.
+        tips ... finger_others: ``finger_commands``' other arguments, and
+            ``finger_offset``: where the fingertip task's parameters start in ``live``.
         dt: the control period [s].
         minimize: try the minimizer (the solver's own first pass: ``daqp``'s).
         factor, last, x: :func:`~dualnav.kinematics.qp_unconstrained.bounded_minimizer`'s
@@ -167,6 +180,11 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         finger_others,
     ):
         return FINGERS_HELD, OK, -1
+    # what the stages wrote into the tasks' parameters, into the assembly's copy of them
+    for i in range(len(hand_parameters)):
+        written = hand_parameters[i]
+        live[hand_offsets[i] : hand_offsets[i] + written.shape[0]] = written
+    live[finger_offset : finger_offset + finger_parameters.shape[0]] = finger_parameters
     status, term = assemble_terms(
         layout,
         ints,
@@ -192,3 +210,134 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     if minimize and bounded_minimizer(P, c, G, h, lb, ub, factor, last, x):
         return SOLVED, OK, -1
     return ASSEMBLED, OK, -1
+
+
+class CompiledTick:
+    """A controller's :func:`commands_and_qp`: its arguments, kept between ticks.
+
+    For law (7) with the built-in twist and fingertip tasks and a QP of compiled terms
+    only, once its first tick has laid the QP out. The arguments that do not change from
+    tick to tick are made again whenever one of what they are made of is replaced: the
+    problem's arrays, the solver, the controller's laws (``hand_nav``, ``finger_laws``),
+    its scenario, its ``dt``, its fingertip task and constraint.
+
+    Args:
+        controller: the :class:`~dualnav.control.Controller` whose stages it runs.
+    """
+
+    def __init__(self, controller: Any) -> None:
+        self.controller = controller
+        nv = controller.robot.model.nv  # the minimizer's scratch
+        self._minimizer = (np.empty((nv, nv)), np.empty(nv, dtype=np.int64), np.empty(nv))
+        self._key: tuple = ()  # what the arguments below were made of
+        self._arguments: tuple | None = None  # None: the call does not apply
+
+    def _sources(self, arrays: tuple, backend: Any) -> tuple:
+        owner = self.controller
+        laws = [law for law, _ in owner.finger_laws]
+        return (
+            arrays,
+            backend,
+            owner.hand_nav,
+            owner.scenario,
+            owner.dt,
+            *laws,
+            owner.finger_task,
+            owner.finger_constraint,
+            *owner.twist_tasks,
+        )
+
+    def commands(self, config: Any, ik: Any) -> tuple[Any, ...] | None:
+        """Stages 1-3 and the QP's assembly at ``config``, and the minimizer's solution.
+
+        Returns what ``Controller.command_hands`` and ``command_fingers`` return, the QP
+        of ``ik`` (a :class:`~dualnav.kinematics.PreparedIK`) assembled at ``config``, and
+        its solution when the solver's first pass (``daqp``'s minimizer) finds it here
+        (else ``None``); ``None`` when the call does not apply, or when an agent must be
+        held or a term could not be evaluated (the stages then run one by one, and report
+        it, or raise).
+        """
+        owner = self.controller
+        task = owner.finger_task
+        if owner._hand_ids is None or owner._tip_ids is None or task is None:
+            return None
+        damping, dt = owner.scenario.qp["damping"], owner.dt
+        if not (0.0 <= damping < math.inf and 0.0 < dt < math.inf):
+            return None  # the stages' assembly names the bad value
+        problem = ik.problem
+        compiled = problem.compiled_inputs(config)
+        if compiled is None:
+            return None
+        (joint, placements, q), arrays = compiled
+        backend = ik.backend(owner.scenario.solver, {})
+        sources = self._sources(arrays, backend)
+        if len(sources) != len(self._key) or any(
+            a is not b for a, b in zip(sources, self._key, strict=True)
+        ):
+            self._key, self._arguments = sources, self._made(problem, arrays, backend)
+        if self._arguments is None:
+            return None
+        n_h, n_f = len(owner.hands), len(owner.fingers)
+        # every entry written by the call, except the 3-D columns of planar fingers' controls
+        states, controls, phi, goals = (
+            np.empty((n_h, 3)),
+            np.empty((n_h, 2)),
+            np.empty(n_h),
+            np.empty((n_h, 3)),
+        )
+        positions, finger_controls = np.empty((n_f, 3)), np.zeros((n_f, owner._finger_dim))
+        code, term_status, term = commands_and_qp(
+            placements,
+            joint,
+            q,
+            damping,
+            tuple(twist.compiled_parameters for twist in owner.twist_tasks),
+            task.compiled_parameters,
+            task._feedforward.reshape(-1, 3),
+            states,
+            controls,
+            phi,
+            goals,
+            np.empty(n_h, dtype=np.int64),
+            positions,
+            finger_controls,
+            *self._arguments,
+        )
+        if code not in (SOLVED, ASSEMBLED):
+            return None
+        problem.compiled_assembled(config, dt, term_status, term)
+        solution = self._minimizer[2] if code == SOLVED else None  # solve_ik copies it
+        finger_phi = owner._finger_status[0].copy()
+        return states, controls, phi, goals, positions, finger_controls, finger_phi, solution
+
+    def _made(self, problem: Any, arrays: tuple, backend: Any) -> tuple | None:
+        """:func:`commands_and_qp`' arguments after the tick's own arrays.
+
+        ``None`` when a task the stages write to is not once in the problem's plan (its
+        parameters would not be copied where the assembly reads them).
+        """
+        owner = self.controller
+        sc, constraint, task = owner.scenario, owner.finger_constraint, owner.finger_task
+        offsets = [problem.parameter_offset(twist) for twist in owner.twist_tasks]
+        finger_offset = problem.parameter_offset(task)
+        if finger_offset is None or any(offset is None for offset in offsets):
+            return None
+        return (
+            owner._hand_ids,
+            np.array(offsets, dtype=np.int64),
+            owner.hand_nav.kernel_args,
+            sc.hand_max_speed,
+            sc.hand_max_turn_rate,
+            *owner._tip_ids,
+            constraint.fingertip_set.bases,
+            owner._finger_spans,
+            tuple(law.kernel_args for law, _ in owner.finger_laws),
+            tuple(-law.params.K for law, _ in owner.finger_laws),
+            sc.finger_max_speed,
+            finger_offset,
+            *owner._finger_status,
+            owner.dt,
+            backend.first_pass_minimizer,
+            *self._minimizer,
+            *arrays,
+        )

@@ -451,7 +451,12 @@ class Configuration:
             The new configuration, shape ``(nq,)`` (``pin.integrate``; ``q`` is unchanged).
         """
         velocity = np.asarray(velocity, dtype=float)
-        if self._vector_space and velocity.shape == self._q.shape and 0.0 < dt < math.inf:
+        if (
+            self._vector_space
+            and velocity.shape == self._q.shape
+            and isinstance(dt, float)
+            and 0.0 < dt < math.inf
+        ):
             q_next = np.empty(self._nv)  # the same sum as Pinocchio's, without its call
             if vector_step(self._q, velocity, dt, q_next):
                 return q_next

@@ -289,9 +289,10 @@ class IKProblem:
         """:func:`~dualnav.kinematics.term_kernel.assemble_terms`' arrays, for a compiled caller.
 
         For a problem whose every task and limit has a compiled term, assembled once at
-        this configuration's model, with its owners' parameters still the plan's views
-        (:func:`~dualnav.kinematics.term_plan.adopt_parameters`): compiled code that
-        writes a task's parameters then calls ``assemble_terms`` reads what it wrote.
+        this configuration's model. The owners' parameters are copied into the plan's
+        array (``live``, :meth:`~dualnav.kinematics.term_plan.TermPlan.live`): compiled
+        code that then writes an owner's parameters copies them into ``live`` too, at
+        :meth:`parameter_offset`, before it calls ``assemble_terms``.
 
         Returns:
             ``(state, arrays)``: the configuration's ``(joint Jacobians, placements, q)``
@@ -305,7 +306,8 @@ class IKProblem:
         if configuration.model is not self._model:
             return None
         plan = self.plan
-        if plan.live() is not plan.own_live:
+        live = plan.live()
+        if live is None:
             return None
         arrays = self._compiled_arrays
         if arrays is None or arrays[0] is not plan.layout:
@@ -313,7 +315,7 @@ class IKProblem:
                 plan.layout,
                 plan.ints,
                 plan.consts,
-                plan.own_live,
+                live,
                 plan.masks,
                 self.P,
                 self.c,
@@ -326,6 +328,15 @@ class IKProblem:
             )
         joint = configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS
         return (joint, configuration.placements(), configuration.q), arrays
+
+    def parameter_offset(self, owner: Task | Limit) -> int | None:
+        """Where ``owner``'s parameters start in :meth:`compiled_inputs`' ``live``.
+
+        ``None`` if it has no compiled term here, or more than one.
+        """
+        if self._task_sizes is None:
+            return None
+        return self.plan.offset(owner)
 
     def compiled_assembled(
         self, configuration: Configuration, dt: float, status: int, term: int

@@ -131,6 +131,11 @@ class SafetyCheck:
         self, configuration: Configuration, velocity: FloatArray, dt: float, max_halvings: int = 8
     ) -> tuple[FloatArray, float]:
         """:func:`safe_step` with these limits."""
+        if not (isinstance(max_halvings, (int, np.integer)) and max_halvings >= 0):
+            raise InvalidParameter(
+                f"max_halvings = {max_halvings!r}: expected a whole number >= 0 (how many "
+                "times the safety step may halve the velocity)"
+            )
         velocity = np.asarray(velocity, dtype=float)
         if not self.limits:  # nothing to check: the step as commanded
             return configuration.integrate(velocity, dt), 1.0

@@ -37,20 +37,25 @@ from dualnav.kinematics.term_kinds import (
     posture_term,
 )
 from dualnav.kinematics.term_plan import (
+    CONSTS,
     FINGER_ROWS,
     FINGERTIPS,
     HAND_TWIST,
+    INTS,
     JOINT_BOUNDS,
+    KIND,
+    LIVE,
+    MASKS,
     OK,
     PLANE_HOLD,
     POSTURE,
+    ROW,
+    ROWS,
+    VALUES,
 )
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-#: The columns of the layout table of :func:`assemble_terms`, one row per term.
-KIND, INTS, CONSTS, LIVE, MASKS, ROW, ROWS, VALUES = range(8)
 
 
 @njit(cache=True)

@@ -60,6 +60,10 @@ class CompiledTerm:
     store_values: Callable[[Any, FloatArray], None] | None = None
 
 
+#: The columns of :attr:`TermPlan.layout` (and of ``term_kernel.assemble_terms``' table).
+KIND, INTS, CONSTS, LIVE, MASKS, ROW, ROWS, VALUES = range(8)
+
+
 class TermPlan:
     """The compiled terms of one problem's tasks and limits, laid out for one model.
 
@@ -70,8 +74,8 @@ class TermPlan:
         row_starts: each term's first row in ``G`` (0 for tasks).
 
     Attributes:
-        own_live: the owners' parameters back to back, ``(live_size,)``: each owner's
-            ``compiled_parameters`` is made a view of it (:func:`adopt_parameters`).
+        own_live: the owners' parameters back to back, ``(live_size,)``, as :meth:`live`
+            last copied them.
     """
 
     def __init__(
@@ -124,33 +128,31 @@ class TermPlan:
             for t, term in enumerate(self.terms)
             if term.store_values is not None
         ]
-        # every owner's parameters become views of one array, which live() then returns
-        # as it is (no concatenation per tick)
-        self.own_live = np.zeros(self.live_size)
-        self._views: list[tuple[Any, FloatArray]] = []
-        start = 0
-        for owner, size in zip(self.owners, sizes, strict=True):
-            view = self.own_live[start : start + size]
-            adopt_parameters(owner, view)
-            self._views.append((owner, view))
-            start += size
+        self.own_live = np.zeros(self.live_size)  # live()'s array, filled every tick
+        self._offsets: dict[int, int | None] = {}
+        for t, owner in enumerate(self.owners):  # None: an owner listed twice
+            start = int(self.layout[t, LIVE])
+            self._offsets[id(owner)] = None if id(owner) in self._offsets else start
 
     def live(self) -> FloatArray | None:
         """Every owner's ``compiled_parameters``, back to back, ``(live_size,)``.
 
-        The plan's own array when each owner's parameters are still the views of it the
-        plan gave them (:func:`adopt_parameters`); a concatenation when one was replaced
-        since (a copy of the owner, a posture task bound to another model, an owner that
-        another plan adopted later). ``None`` when one is not of its term's size
-        (:meth:`size_error` names it).
+        Copied into the plan's own array, :attr:`own_live`, which is returned (the owners
+        keep their arrays: one a caller holds stays theirs). ``None`` when they are not of
+        the terms' sizes (:meth:`size_error` names the first one that is not).
         """
-        for owner, view in self._views:
-            if owner.compiled_parameters is not view:
-                break
-        else:
-            return self.own_live
-        values = np.concatenate([owner.compiled_parameters for owner in self.owners])
-        return values if values.size == self.live_size else None
+        if self.owners:
+            try:
+                np.concatenate(
+                    [owner.compiled_parameters for owner in self.owners], out=self.own_live
+                )
+            except ValueError:  # not live_size numbers in all
+                return None
+        return self.own_live
+
+    def offset(self, owner: Any) -> int | None:
+        """Where ``owner``'s parameters start in :meth:`live`'s array (``None``: not once)."""
+        return self._offsets.get(id(owner))
 
     def size_error(self) -> InvalidParameter:
         """The error naming the first owner whose parameters are not of its term's size."""
@@ -207,27 +209,6 @@ def bind_parameters(owner: Any, fields: Sequence[tuple[str, int]]) -> FloatArray
 def parameter_size(owner: Any) -> int:
     """The number of parameters :func:`bind_parameters` gave ``owner`` (its term's size)."""
     return sum(size for _, size in owner.__dict__.get("_parameter_fields", ()))
-
-
-def adopt_parameters(owner: Any, view: FloatArray) -> None:
-    """Make ``view`` (of a plan's array) ``owner.compiled_parameters``, values copied in.
-
-    The owner's attributes become views of it (as :class:`BoundParameters` copies
-    re-bind them). Nothing changes for an owner whose parameters are not a float array
-    of the view's size, or not made by :func:`bind_parameters` (the plan then
-    concatenates them every tick).
-    """
-    parameters = getattr(owner, "compiled_parameters", None)
-    if not (
-        isinstance(owner, BoundParameters)
-        and type(parameters) is np.ndarray
-        and parameters.dtype == np.float64
-        and parameters.shape == view.shape
-    ):
-        return
-    view[...] = parameters
-    owner.compiled_parameters = view
-    owner._rebind_parameters(own_copy=False)
 
 
 class BoundParameters:
