@@ -26,7 +26,6 @@ functions it calls (in other files), clear ``dualnav/control/__pycache__``.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -262,10 +261,8 @@ class CompiledTick:
         if owner._hand_ids is None or owner._tip_ids is None or task is None:
             return None
         damping, dt = owner.scenario.qp["damping"], owner.dt
-        if not (0.0 <= damping < math.inf and 0.0 < dt < math.inf):
-            return None  # the stages' assembly names the bad value
         problem = ik.problem
-        compiled = problem.compiled_inputs(config)
+        compiled = problem.compiled_inputs(config, dt, damping)  # None: a bad dt or damping too
         if compiled is None:
             return None
         (joint, placements, q), arrays = compiled

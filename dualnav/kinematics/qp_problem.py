@@ -58,6 +58,15 @@ def _consecutive(tasks: Sequence[Task]) -> list[tuple[tuple[Any, Task], list[Tas
     return runs
 
 
+def _step_error(dt: Any, damping: Any) -> InvalidParameter | None:
+    """The error naming a ``dt`` or ``damping`` the QP cannot be assembled with, or None."""
+    if not (_is_finite(dt) and dt > 0.0):
+        return InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
+    if not (_is_finite(damping) and damping >= 0.0):
+        return InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
+    return None
+
+
 def _is_finite(value: Any) -> bool:
     """``math.isfinite`` for Python numbers (a tenth of numpy's cost), numpy's for the rest."""
     return math.isfinite(value) if isinstance(value, (int, float)) else bool(np.isfinite(value))
@@ -229,10 +238,9 @@ class IKProblem:
         Raises:
             InvalidParameter: bad ``dt`` or ``damping``.
         """
-        if not (_is_finite(dt) and dt > 0.0):
-            raise InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
-        if not (_is_finite(damping) and damping >= 0.0):
-            raise InvalidParameter(f"damping = {damping!r}: expected a finite value >= 0")
+        error = _step_error(dt, damping)
+        if error is not None:
+            raise error
         if configuration.model is not self._model:
             self._prepare(configuration)
         task_rows: list[Any]
@@ -250,25 +258,9 @@ class IKProblem:
             live = plan.live()
             if live is None:
                 raise plan.size_error()
-        status, term = assemble_terms(
-            plan.layout,
-            plan.ints,
-            plan.consts,
-            live,
-            plan.masks,
-            configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS,
-            configuration.placements(),
-            configuration.q,
-            float(dt),
-            float(damping),
-            self.P,
-            self.c,
-            self.G,
-            self.h,
-            self.lb,
-            self.ub,
-            plan.values,
-            self._columns,
+        arrays = self._kernel_arrays()  # its live is the array live() just filled
+        status, term = assemble_terms(  # type: ignore[call-arg]
+            *arrays[:5], *self._state(configuration), float(dt), float(damping), *arrays[5:]
         )
         if status:
             self._raise_failure(plan.owners[term], configuration, dt, status)
@@ -285,37 +277,43 @@ class IKProblem:
             self._bounds(configuration, dt)
         plan.store(configuration)
 
-    def compiled_inputs(self, configuration: Configuration) -> tuple[tuple, tuple] | None:
+    def compiled_inputs(
+        self, configuration: Configuration, dt: float, damping: float
+    ) -> tuple[tuple, tuple] | None:
         """:func:`~dualnav.kinematics.term_kernel.assemble_terms`' arrays, for a compiled caller.
 
         For a problem whose every task and limit has a compiled term, assembled once at
-        this configuration's model. The owners' parameters are copied into the plan's
-        array (``live``, :meth:`~dualnav.kinematics.term_plan.TermPlan.live`): compiled
-        code that then writes an owner's parameters copies them into ``live`` too, at
+        this configuration's model, and a valid ``dt`` and ``damping``. The owners'
+        parameters are copied into the plan's array (``live``,
+        :meth:`~dualnav.kinematics.term_plan.TermPlan.live`): compiled code that then
+        writes an owner's parameters copies them into ``live`` too, at
         :meth:`parameter_offset`, before it calls ``assemble_terms``.
 
         Returns:
             ``(state, arrays)``: the configuration's ``(joint Jacobians, placements, q)``
             and the problem's ``(layout, ints, consts, live, masks, P, c, G, h, lb, ub,
-            values, columns)`` (one tuple, the same object as long as the layout holds);
-            ``None`` otherwise (the caller then uses :meth:`assemble`). After the call,
-            :meth:`compiled_assembled`.
+            values, columns)`` (one tuple, the same object as long as the layout holds):
+            ``assemble_terms(*arrays[:5], *state, dt, damping, *arrays[5:])``; ``None``
+            otherwise (the caller then uses :meth:`assemble`, which names a bad value).
+            After the call, :meth:`compiled_assembled`.
         """
         if not self._compiled_only or self._task_sizes is None:
             return None
-        if configuration.model is not self._model:
+        if configuration.model is not self._model or _step_error(dt, damping) is not None:
             return None
-        plan = self.plan
-        live = plan.live()
-        if live is None:
+        if self.plan.live() is None:
             return None
-        arrays = self._compiled_arrays
+        return self._state(configuration), self._kernel_arrays()
+
+    def _kernel_arrays(self) -> tuple:
+        """``assemble_terms``' arrays of this layout (:meth:`compiled_inputs`), made once."""
+        plan, arrays = self.plan, self._compiled_arrays
         if arrays is None or arrays[0] is not plan.layout:
             arrays = self._compiled_arrays = (
                 plan.layout,
                 plan.ints,
                 plan.consts,
-                live,
+                plan.own_live,
                 plan.masks,
                 self.P,
                 self.c,
@@ -326,8 +324,12 @@ class IKProblem:
                 plan.values,
                 self._columns,
             )
+        return arrays
+
+    def _state(self, configuration: Configuration) -> tuple:
+        """The configuration's joint Jacobians, frame placements and ``q``, as compiled."""
         joint = configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS
-        return (joint, configuration.placements(), configuration.q), arrays
+        return joint, configuration.placements(), configuration.q
 
     def parameter_offset(self, owner: Task | Limit) -> int | None:
         """Where ``owner``'s parameters start in :meth:`compiled_inputs`' ``live``.

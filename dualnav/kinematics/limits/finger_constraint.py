@@ -379,24 +379,12 @@ class FingerConstraint(BoundParameters, BarrierLimit):
         values = self._values.get(configuration)
         if values is not None:
             return values.copy()  # type: ignore[attr-defined]
-        if (
-            self._custom
-            or not self.fingertips
-            or not inherits(self, FingerConstraint, ("_evaluate", "compute_margins"))
-        ):
+        compiled = FingerConstraint.compiled_margins(self, configuration)
+        if compiled is None:
             return self._evaluate(configuration, jacobian=False)[0].copy()
-        tips, hands, _ = self.fingertip_set.indices(configuration)
+        function, arguments = compiled  # the safety step's compiled evaluation
         flat = np.empty(3 * len(self.fingertips))
-        constraint_values(
-            configuration.placements(),
-            tips,
-            hands,
-            self.fingertip_set.bases,
-            self._kinds,
-            self._per_tip,
-            self._directions,
-            flat,
-        )
+        function(configuration.placements(), *arguments, flat)
         self._values.put(configuration, flat)
         return flat.copy()
 
