@@ -159,6 +159,31 @@ def test_placements_view_keeps_its_data_alive():
 
 
 @pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
+def test_joint_jacobians_are_pinocchios_at_every_update_and_keep_their_data(case):
+    """A read-only view of data.J, the same array after each update, valid after its owner."""
+    import gc
+
+    model = case.model
+    data = model.createData()
+    configuration = Configuration(model)
+    jacobians = configuration.joint_jacobians()
+    assert jacobians.shape == (6, model.nv) and not jacobians.flags.writeable
+    assert np.shares_memory(jacobians, configuration.data.J)
+    with pytest.raises(ValueError):
+        jacobians.flags.writeable = True
+    for q in random_configurations(model, 3, seed=5):
+        configuration.update_placements(q)  # the Jacobians follow when asked
+        pin.computeJointJacobians(model, data, q)
+        assert configuration.joint_jacobians() is jacobians
+        assert np.array_equal(jacobians, data.J)
+    expected = jacobians.copy()
+    del configuration
+    gc.collect()
+    Configuration(model).update(random_configurations(model, 1, seed=6)[0])
+    assert np.array_equal(jacobians, expected)
+
+
+@pytest.mark.parametrize("case", ROBOT_CASES, ids=[c.name for c in ROBOT_CASES])
 def test_fingertip_states_are_the_same_from_copied_placements(case, monkeypatch):
     """The compiled readers give the same bits whichever way the placements were filled."""
     model = case.model

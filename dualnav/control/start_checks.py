@@ -36,6 +36,9 @@ MAX_JOINT_MAGNITUDE = 1e9
 
 def checked_configuration(q: Any, model: Any) -> np.ndarray:
     """``q`` as a fresh float array of shape ``(nq,)``, finite; else InvalidParameter."""
+    if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.nq,):
+        if all_within(q, MAX_JOINT_MAGNITUDE):  # every tick's case: the checks below pass
+            return q.copy()
     raw = np.asarray(q)
     if raw.dtype.kind not in "iuf" or isinstance(q, np.ma.MaskedArray):
         # complex (the imaginary part would be dropped), strings, booleans, masked values

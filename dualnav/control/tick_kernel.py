@@ -26,6 +26,7 @@ functions it calls (in other files), clear ``dualnav/control/__pycache__``.
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 import numpy as np
@@ -233,14 +234,13 @@ class CompiledTick:
 
     def _sources(self, arrays: tuple, backend: Any) -> tuple:
         owner = self.controller
-        laws = [law for law, _ in owner.finger_laws]
         return (
             arrays,
             backend,
             owner.hand_nav,
             owner.scenario,
             owner.dt,
-            *laws,
+            *owner.finger_laws,  # (law, fingertips) pairs: a new pair for a new law
             owner.finger_task,
             owner.finger_constraint,
             *owner.twist_tasks,
@@ -268,9 +268,7 @@ class CompiledTick:
         (joint, placements, q), arrays = compiled
         backend = ik.backend(owner.scenario.solver, {})
         sources = self._sources(arrays, backend)
-        if len(sources) != len(self._key) or any(
-            a is not b for a, b in zip(sources, self._key, strict=True)
-        ):
+        if len(sources) != len(self._key) or not all(map(operator.is_, sources, self._key)):
             self._key, self._arguments = sources, self._made(problem, arrays, backend)
         if self._arguments is None:
             return None

@@ -124,6 +124,22 @@ def placement_view(data: pin.Data, nframes: int) -> FloatArray | None:
     return np.frombuffer(memoryview(buffer).toreadonly(), dtype=np.float64).reshape(nframes, 12)
 
 
+def jacobian_view(data: pin.Data) -> FloatArray:
+    """A read-only ``(6, nv)`` view of ``data.J`` (column-major, as Pinocchio stores it).
+
+    Like :func:`placement_view`'s, its base keeps ``data`` alive; it stays valid as long as
+    ``data.J`` is not resized (Pinocchio's algorithms never resize it).
+    """
+    jacobians = data.J  # eigenpy's view of the Eigen matrix: it would not keep data alive
+    rows, cols = jacobians.shape
+    if jacobians.size == 0 or jacobians.strides != (8, 8 * rows):
+        return np.asfortranarray(jacobians)  # pragma: no cover - Pinocchio's own layout
+    buffer = (ctypes.c_double * jacobians.size).from_address(jacobians.ctypes.data)
+    buffer.owner = data
+    flat = np.frombuffer(memoryview(buffer).toreadonly(), dtype=np.float64)
+    return flat.reshape(cols, rows).T
+
+
 class Configuration:
     """Joint configuration of a robot with its forward kinematics and Jacobians.
 
@@ -222,7 +238,6 @@ class Configuration:
         self.version = next(_VERSIONS)
         self._placements_fresh = False
         self._frame_jacobians.clear()
-        self._joint_jacobians = None
 
     def update(self, q: FloatArray | None = None) -> None:
         """Set ``q`` (if given) and run forward kinematics and the joint Jacobians once.
@@ -237,14 +252,17 @@ class Configuration:
         self._joints_fresh = True
 
     def update_placements(self, q: FloatArray) -> None:
-        """Set ``q`` and run forward kinematics only; Jacobians follow lazily when asked.
+        """Set ``q`` and compute the frame placements only; Jacobians follow lazily when asked.
 
         Cheaper than :meth:`update` when only positions are needed (the safety step of
         :func:`dualnav.kinematics.safe_step` checks constraints this way).
         """
         self._set_q(q)
-        pin.forwardKinematics(self.model, self.data, self._q)
+        pin.framesForwardKinematics(self.model, self.data, self._q)  # one call, not two
         self._joints_fresh = False
+        if self._placement_copy is None:  # the view reads them: up to date
+            self._positions = None
+            self._placements_fresh = True
 
     # ------------------------------------------------------------------ frames
     def get_frame_id(self, frame: Frame) -> int:
@@ -366,14 +384,13 @@ class Configuration:
     def joint_jacobians(self) -> FloatArray:
         r"""The joint Jacobians ``[J^v_O; J^\omega]`` in the world frame, ``(6, nv)`` (read-only).
 
-        ``J^v_O`` is the velocity of the point at the world origin; a copy of
-        ``data.J`` in C order, made once per update.
+        ``J^v_O`` is the velocity of the point at the world origin. A view of Pinocchio's
+        ``data.J`` (column-major, no copy): up to date, overwritten in place at the next
+        update (as :meth:`placements`); copy it to keep it.
         """
+        self._joints_ready()
         if self._joint_jacobians is None:
-            self._joints_ready()
-            jacobians = np.ascontiguousarray(self.data.J)
-            jacobians.flags.writeable = False
-            self._joint_jacobians = jacobians
+            self._joint_jacobians = jacobian_view(self._data)
         return self._joint_jacobians
 
     def support_mask(self, frame: Frame) -> FloatArray:

@@ -41,8 +41,10 @@ from dualnav.kinematics.term_plan import TermPlan
 
 FloatArray = NDArray[np.float64]
 _STRUCTURES = itertools.count()
-_NO_JACOBIANS = np.zeros((6, 0))  # for plans whose terms read no Jacobian
-_NO_JACOBIANS.flags.writeable = False  # as joint_jacobians(): one compiled signature
+# for plans whose terms read no Jacobian: read-only and column-major (only: two columns) as
+# joint_jacobians(), for one compiled signature
+_NO_JACOBIANS = np.zeros((6, 2), order="F")
+_NO_JACOBIANS.flags.writeable = False
 
 
 def _consecutive(tasks: Sequence[Task]) -> list[tuple[tuple[Any, Task], list[Task]]]:
@@ -60,6 +62,9 @@ def _consecutive(tasks: Sequence[Task]) -> list[tuple[tuple[Any, Task], list[Tas
 
 def _step_error(dt: Any, damping: Any) -> InvalidParameter | None:
     """The error naming a ``dt`` or ``damping`` the QP cannot be assembled with, or None."""
+    if type(dt) is float and type(damping) is float and 0.0 < dt < math.inf:
+        if 0.0 <= damping < math.inf:  # every tick's case, in a tenth of the checks' time
+            return None
     if not (_is_finite(dt) and dt > 0.0):
         return InvalidParameter(f"dt = {dt!r}: expected a finite step > 0 [s]")
     if not (_is_finite(damping) and damping >= 0.0):

@@ -95,6 +95,7 @@ class SafetyCheck:
         self._model: object = None
         self._functions: list[tuple[Any, tuple, slice]] | None = None
         self._size = 0
+        self._first: FloatArray | None = None  # the first candidate's margins, reused
 
     def _bind(self, configuration: Configuration) -> None:
         functions: list[tuple[Any, tuple, slice]] = []
@@ -108,16 +109,23 @@ class SafetyCheck:
             start += size
         complete = len(functions) == len(self.limits)
         self._functions, self._size = (functions if complete else None), start
+        self._first = np.empty(start)
         self._model = configuration.model
 
-    def candidate_margins(self, candidate: Configuration) -> FloatArray:
-        """Every limit's margins at ``candidate``, concatenated, shape ``(p,)``."""
+    def candidate_margins(
+        self, candidate: Configuration, out: FloatArray | None = None
+    ) -> FloatArray:
+        """Every limit's margins at ``candidate``, concatenated, shape ``(p,)``.
+
+        Into ``out`` (a float array of that shape) when the compiled margins are used and
+        it is given; else a new array.
+        """
         if candidate.model is not self._model:
             self._bind(candidate)
         functions = self._functions
         if functions is None:
             return collect_margins(candidate, self.limits)
-        margins = np.empty(self._size)
+        margins = out if out is not None and out.shape == (self._size,) else np.empty(self._size)
         placements = candidate.placements()
         if len(functions) == 1:
             function, arguments, _ = functions[0]
@@ -143,7 +151,7 @@ class SafetyCheck:
         candidate = configuration.scratch()
         q_next = configuration.integrate(velocity, dt)
         candidate.update_placements(q_next)
-        margins = self.candidate_margins(candidate)
+        margins = self.candidate_margins(candidate, self._first)  # read in this call only
         if _all_nonnegative(margins):  # >= floor, which is <= 0 (a NaN margin is neither)
             return q_next, 1.0
         scale = 1.0
