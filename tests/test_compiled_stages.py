@@ -194,6 +194,24 @@ def test_the_one_call_tick_reads_what_the_stages_wrote_into_the_tasks_own_arrays
         assert_same_tick(a, b)
         q = a.q_next
     assert taken[0] == before + 3
+    # parameters the call cannot copy as they are (a list): the stages' copy reads them
+    for controller in (fused, staged):
+        posture = controller.posture_task
+        posture.compiled_parameters = (1.5 * posture.compiled_parameters).tolist()
+    for _ in range(3):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    assert taken[0] == before + 3
+    # and back to an array: the call again, reading the new values
+    for controller in (fused, staged):
+        posture = controller.posture_task
+        posture.compiled_parameters = np.array(posture.compiled_parameters)
+    for _ in range(3):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    assert taken[0] == before + 6
 
 
 def test_the_one_call_tick_sees_what_is_changed_between_ticks():

@@ -446,7 +446,7 @@ class Controller:
             *self._tip_ids,
             constraint.fingertip_set.bases,
             self._finger_spans,
-            tuple(law.kernel_args for law, _ in self.finger_laws),
+            tuple(law.packed_args for law, _ in self.finger_laws),
             tuple(-law.params.K for law, _ in self.finger_laws),
             self.scenario.finger_max_speed,
             self.dt,

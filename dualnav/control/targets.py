@@ -25,7 +25,7 @@ from numba import njit
 
 from dualnav.kinematics.fingertip_states import relative_states
 from dualnav.kinematics.tasks.planar_twist_task import hand_states_into
-from dualnav.navigation.finger_kernel import OK, finger_phi
+from dualnav.navigation.finger_kernel import OK, finger_law_data, finger_phi
 from dualnav.navigation.nonholonomic_law_kernel import commands as law_commands
 
 __all__ = [
@@ -201,7 +201,7 @@ def finger_commands(
         bases: each fingertip's basis ``B``, ``(F, 3, 3)``.
         spans: hand ``h``'s fingertips are rows ``spans[h, 0]`` to ``spans[h, 1]``, its
             law's dimension ``d`` first columns, ``(H, 2)``.
-        laws: each hand's ``FingerLaw.kernel_args``.
+        laws: each hand's ``FingerLaw.packed_args``.
         gains: each hand's :math:`-K` [1/s].
         max_speed: the fingertips' speed limit [m/s].
         dt: the control period [s].
@@ -225,7 +225,7 @@ def finger_commands(
     targets[:] = 0.0
     failed = 0
     for h in range(len(laws)):
-        law = laws[h]
+        law = finger_law_data(laws[h])
         first, last = spans[h, 0], spans[h, 1]
         d = law[0].shape[1]
         rows = positions[first:last, :d].copy()

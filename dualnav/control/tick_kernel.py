@@ -34,8 +34,10 @@ from numba import njit
 
 from dualnav.control.targets import HANDS_DONE, finger_commands, hand_commands
 from dualnav.kinematics.qp_unconstrained import bounded_minimizer
-from dualnav.kinematics.term_kernel import assemble_terms
+from dualnav.kinematics.term_kernel import assemble_terms, gather_parameters
 from dualnav.kinematics.term_plan import OK
+
+_PARAMETERS = operator.attrgetter("compiled_parameters")
 
 __all__ = [
     "ASSEMBLED",
@@ -66,9 +68,6 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     joint: np.ndarray,
     q: np.ndarray,
     damping: float,
-    hand_parameters: tuple,
-    finger_parameters: np.ndarray,
-    feedforward: np.ndarray,
     states: np.ndarray,
     controls: np.ndarray,
     phi: np.ndarray,
@@ -77,7 +76,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     positions: np.ndarray,
     finger_controls: np.ndarray,
     hand_frames: np.ndarray,
-    hand_offsets: np.ndarray,
+    hand_parameters: tuple,
     hand_law: np.ndarray,
     max_speed: float,
     max_turn_rate: float,
@@ -88,7 +87,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     finger_laws: tuple,
     finger_gains: tuple,
     finger_max_speed: float,
-    finger_offset: int,
+    feedforward: np.ndarray,
     finger_phi: np.ndarray,
     finger_status: np.ndarray,
     finger_values: np.ndarray,
@@ -98,6 +97,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     factor: np.ndarray,
     last: np.ndarray,
     x: np.ndarray,
+    parameters: tuple,
     layout: np.ndarray,
     ints: np.ndarray,
     consts: np.ndarray,
@@ -118,22 +118,23 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         placements, joint, q: the configuration's frame placements, joint Jacobians and
             ``q`` (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`' state).
         damping: ``\mu`` of the QP.
-        hand_parameters: the twist tasks' ``compiled_parameters`` (the commands written
-            into them).
-        finger_parameters: the fingertip task's ``compiled_parameters``, of which
-            ``feedforward`` ``(F, 3)`` is a view (the targets written into it).
         states, controls, phi, goals, hand_status: outputs of
             :func:`~dualnav.control.targets.hand_commands`.
         positions, finger_controls: outputs of
             :func:`~dualnav.control.targets.finger_commands`.
-        hand_frames ... max_turn_rate: ``hand_commands``' other arguments, and
-            ``hand_offsets`` ``(H,)``: where each twist task's parameters start in ``live``.
-        tips ... finger_others: ``finger_commands``' other arguments, and
-            ``finger_offset``: where the fingertip task's parameters start in ``live``.
+        hand_frames ... max_turn_rate: ``hand_commands``' other arguments
+            (``hand_parameters``: the twist tasks' ``compiled_parameters``, the commands
+            written into them).
+        tips ... finger_others: ``finger_commands``' other arguments (``feedforward``
+            ``(F, 3)``: a view of the fingertip task's ``compiled_parameters``, the targets
+            written into it).
         dt: the control period [s].
         minimize: try the minimizer (the solver's own first pass: ``daqp``'s).
         factor, last, x: :func:`~dualnav.kinematics.qp_unconstrained.bounded_minimizer`'s
             scratch ``(nv, nv)``, ``(nv,)`` and its output ``(nv,)``.
+        parameters: every term's owner's ``compiled_parameters`` (among them the arrays
+            the stages wrote to), copied into ``live`` after the stages
+            (:func:`~dualnav.kinematics.term_kernel.gather_parameters`).
         layout ... columns: the problem's arrays for
             :func:`~dualnav.kinematics.term_kernel.assemble_terms`
             (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`).
@@ -180,11 +181,8 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         finger_others,
     ):
         return FINGERS_HELD, OK, -1
-    # what the stages wrote into the tasks' parameters, into the assembly's copy of them
-    for i in range(len(hand_parameters)):
-        written = hand_parameters[i]
-        live[hand_offsets[i] : hand_offsets[i] + written.shape[0]] = written
-    live[finger_offset : finger_offset + finger_parameters.shape[0]] = finger_parameters
+    # every task's parameters (with what the stages wrote) into the assembly's copy of them
+    gather_parameters(parameters, layout, live)
     status, term = assemble_terms(
         layout,
         ints,
@@ -219,7 +217,7 @@ class CompiledTick:
     only, once its first tick has laid the QP out. The arguments that do not change from
     tick to tick are made again whenever one of what they are made of is replaced: the
     problem's arrays, the solver, the controller's laws (``hand_nav``, ``finger_laws``),
-    its scenario, its ``dt``, its fingertip task and constraint.
+    its scenario, its ``dt``, its tasks and constraint, a task's parameter array.
 
     Args:
         controller: the :class:`~dualnav.control.Controller` whose stages it runs.
@@ -232,8 +230,9 @@ class CompiledTick:
         self._key: tuple = ()  # what the arguments below were made of
         self._arguments: tuple | None = None  # None: the call does not apply
 
-    def _sources(self, arrays: tuple, backend: Any) -> tuple:
+    def _sources(self, problem: Any, arrays: tuple, backend: Any) -> tuple:
         owner = self.controller
+        task = owner.finger_task
         return (
             arrays,
             backend,
@@ -241,9 +240,11 @@ class CompiledTick:
             owner.scenario,
             owner.dt,
             *owner.finger_laws,  # (law, fingertips) pairs: a new pair for a new law
-            owner.finger_task,
+            task,
+            task._feedforward,
             owner.finger_constraint,
             *owner.twist_tasks,
+            *map(_PARAMETERS, problem.plan.owners),  # the arrays the call reads and writes
         )
 
     def commands(self, config: Any, ik: Any) -> tuple[Any, ...] | None:
@@ -262,12 +263,13 @@ class CompiledTick:
             return None
         damping, dt = owner.scenario.qp["damping"], owner.dt
         problem = ik.problem
-        compiled = problem.compiled_inputs(config, dt, damping)  # None: a bad dt or damping too
+        # None: a bad dt or damping too; the call copies the parameters itself
+        compiled = problem.compiled_inputs(config, dt, damping, copy_parameters=False)
         if compiled is None:
             return None
         (joint, placements, q), arrays = compiled
         backend = ik.backend(owner.scenario.solver, {})
-        sources = self._sources(arrays, backend)
+        sources = self._sources(problem, arrays, backend)
         if len(sources) != len(self._key) or not all(map(operator.is_, sources, self._key)):
             self._key, self._arguments = sources, self._made(problem, arrays, backend)
         if self._arguments is None:
@@ -286,9 +288,6 @@ class CompiledTick:
             joint,
             q,
             damping,
-            tuple(twist.compiled_parameters for twist in owner.twist_tasks),
-            task.compiled_parameters,
-            task._feedforward.reshape(-1, 3),
             states,
             controls,
             phi,
@@ -308,31 +307,36 @@ class CompiledTick:
     def _made(self, problem: Any, arrays: tuple, backend: Any) -> tuple | None:
         """:func:`commands_and_qp`' arguments after the tick's own arrays.
 
-        ``None`` when a task the stages write to is not once in the problem's plan (its
-        parameters would not be copied where the assembly reads them).
+        ``None`` when a task the stages write to is not in the problem's plan (its
+        parameters would not be copied where the assembly reads them), or when the
+        owners' parameters are not arrays the call can copy
+        (:meth:`~dualnav.kinematics.term_plan.TermPlan.parameters`).
         """
         owner = self.controller
         sc, constraint, task = owner.scenario, owner.finger_constraint, owner.finger_task
-        offsets = [problem.parameter_offset(twist) for twist in owner.twist_tasks]
-        finger_offset = problem.parameter_offset(task)
-        if finger_offset is None or any(offset is None for offset in offsets):
+        plan = problem.plan
+        parameters = plan.parameters()
+        planned = {id(term_owner) for term_owner in plan.owners}
+        written = [task, *owner.twist_tasks]
+        if not parameters or any(id(written_to) not in planned for written_to in written):
             return None
         return (
             owner._hand_ids,
-            np.array(offsets, dtype=np.int64),
+            tuple(twist.compiled_parameters for twist in owner.twist_tasks),
             owner.hand_nav.kernel_args,
             sc.hand_max_speed,
             sc.hand_max_turn_rate,
             *owner._tip_ids,
             constraint.fingertip_set.bases,
             owner._finger_spans,
-            tuple(law.kernel_args for law, _ in owner.finger_laws),
+            tuple(law.packed_args for law, _ in owner.finger_laws),
             tuple(-law.params.K for law, _ in owner.finger_laws),
             sc.finger_max_speed,
-            finger_offset,
+            task._feedforward.reshape(-1, 3),
             *owner._finger_status,
             owner.dt,
             backend.first_pass_minimizer,
             *self._minimizer,
+            parameters,
             *arrays,
         )

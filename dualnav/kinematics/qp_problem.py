@@ -283,16 +283,21 @@ class IKProblem:
         plan.store(configuration)
 
     def compiled_inputs(
-        self, configuration: Configuration, dt: float, damping: float
+        self,
+        configuration: Configuration,
+        dt: float,
+        damping: float,
+        copy_parameters: bool = True,
     ) -> tuple[tuple, tuple] | None:
         """:func:`~dualnav.kinematics.term_kernel.assemble_terms`' arrays, for a compiled caller.
 
         For a problem whose every task and limit has a compiled term, assembled once at
         this configuration's model, and a valid ``dt`` and ``damping``. The owners'
         parameters are copied into the plan's array (``live``,
-        :meth:`~dualnav.kinematics.term_plan.TermPlan.live`): compiled code that then
-        writes an owner's parameters copies them into ``live`` too, at
-        :meth:`parameter_offset`, before it calls ``assemble_terms``.
+        :meth:`~dualnav.kinematics.term_plan.TermPlan.live`), unless ``copy_parameters``
+        is false: the caller then copies them itself, after writing the ones it writes
+        (:func:`~dualnav.kinematics.term_kernel.gather_parameters` on
+        ``TermPlan.parameters()``), before it calls ``assemble_terms``.
 
         Returns:
             ``(state, arrays)``: the configuration's ``(joint Jacobians, placements, q)``
@@ -306,7 +311,7 @@ class IKProblem:
             return None
         if configuration.model is not self._model or _step_error(dt, damping) is not None:
             return None
-        if self.plan.live() is None:
+        if copy_parameters and self.plan.live() is None:
             return None
         return self._state(configuration), self._kernel_arrays()
 
@@ -335,15 +340,6 @@ class IKProblem:
         """The configuration's joint Jacobians, frame placements and ``q``, as compiled."""
         joint = configuration.joint_jacobians() if self._uses_jacobians else _NO_JACOBIANS
         return joint, configuration.placements(), configuration.q
-
-    def parameter_offset(self, owner: Task | Limit) -> int | None:
-        """Where ``owner``'s parameters start in :meth:`compiled_inputs`' ``live``.
-
-        ``None`` if it has no compiled term here, or more than one.
-        """
-        if self._task_sizes is None:
-            return None
-        return self.plan.offset(owner)
 
     def compiled_assembled(
         self, configuration: Configuration, dt: float, status: int, term: int

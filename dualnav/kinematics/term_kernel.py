@@ -162,3 +162,17 @@ def assemble_terms(
             return status, t
     mirror_upper(P)  # the terms accumulate the upper triangle
     return OK, -1
+
+
+@njit(cache=True)
+def gather_parameters(parameters: tuple, layout: IntArray, live: FloatArray) -> None:
+    """Every owner's parameters into ``live`` at its term's slice (``TermPlan.live``'s copy).
+
+    Args:
+        parameters: the owners' arrays (:meth:`~dualnav.kinematics.term_plan.TermPlan.parameters`:
+            each of its term's size).
+        layout: the plan's layout (the ``LIVE`` column: where each term's slice starts).
+        live: output, ``(live_size,)``.
+    """
+    for t in range(len(parameters)):
+        live[layout[t, LIVE] : layout[t + 1, LIVE]] = parameters[t]

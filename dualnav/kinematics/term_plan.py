@@ -129,10 +129,6 @@ class TermPlan:
             if term.store_values is not None
         ]
         self.own_live = np.zeros(self.live_size)  # live()'s array, filled every tick
-        self._offsets: dict[int, int | None] = {}
-        for t, owner in enumerate(self.owners):  # None: an owner listed twice
-            start = int(self.layout[t, LIVE])
-            self._offsets[id(owner)] = None if id(owner) in self._offsets else start
 
     def live(self) -> FloatArray | None:
         """Every owner's ``compiled_parameters``, back to back, ``(live_size,)``.
@@ -150,9 +146,24 @@ class TermPlan:
                 return None
         return self.own_live
 
-    def offset(self, owner: Any) -> int | None:
-        """Where ``owner``'s parameters start in :meth:`live`'s array (``None``: not once)."""
-        return self._offsets.get(id(owner))
+    def parameters(self) -> tuple[FloatArray, ...] | None:
+        """Every owner's ``compiled_parameters`` array, in order, for compiled code to copy.
+
+        What :meth:`live` copies, as the arrays themselves, when each is a writeable 1-D
+        C-contiguous float64 array of its term's size (all of the same compiled type:
+        ``term_kernel.gather_parameters`` copies them into :attr:`own_live`); else ``None``.
+        """
+        parameters = tuple(owner.compiled_parameters for owner in self.owners)
+        for array, size in zip(parameters, self._sizes, strict=True):
+            if not (
+                type(array) is np.ndarray
+                and array.dtype == np.float64
+                and array.shape == (size,)
+                and array.flags.c_contiguous
+                and array.flags.writeable
+            ):
+                return None
+        return parameters
 
     def size_error(self) -> InvalidParameter:
         """The error naming the first owner whose parameters are not of its term's size."""

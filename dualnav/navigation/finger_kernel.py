@@ -33,8 +33,10 @@ __all__ = [
     "PLANAR_ABS",
     "PLANAR_SIGNED",
     "SPACING",
+    "finger_law_data",
     "finger_phi",
     "log_domain_weights",
+    "pack_finger_law",
 ]
 
 #: Angle factor of the allowed set: planar |theta| (eq. 10), planar signed, 3-D cone (§D.4).
@@ -44,6 +46,64 @@ PLANAR_ABS, PLANAR_SIGNED, CONE = 0, 1, 2
 OK, DISTANCE, ANGLE, SPACING = 0, 1, 2, 3
 
 _PI = math.pi
+
+
+#: Where :func:`pack_finger_law` puts the law's sizes and scalars.
+_N, _D, _MODE, _SPACING2, _K, _ARRAYS = range(6)
+
+
+def pack_finger_law(
+    goals: np.ndarray,
+    dmin2: np.ndarray,
+    dmax2: np.ndarray,
+    half: np.ndarray,
+    half2: np.ndarray,
+    center: np.ndarray,
+    axis: np.ndarray,
+    mode: int,
+    spacing2: float,
+    k: float,
+) -> tuple[np.ndarray, tuple]:
+    """A finger law's data as one read-only float array, and its tuple of views of it.
+
+    The arguments are :func:`finger_phi`'s ``law`` (goals ``(n, d)``, five ``(n,)``
+    arrays, the axes ``(n, 3)``, the mode, :math:`s^2` and :math:`k`). Compiled code that
+    receives the array reads the same tuple from it with :func:`finger_law_data` (one
+    argument instead of ten: a tenth of the call's cost of passing them).
+    """
+    n, d = np.shape(goals)
+    header = [n, d, mode, spacing2, k]
+    parts = [header, goals, dmin2, dmax2, half, half2, center, axis]
+    packed = np.concatenate([np.asarray(part, dtype=float).reshape(-1) for part in parts])
+    packed.setflags(write=False)
+    return packed, finger_law_data(packed)
+
+
+@njit(cache=True)
+def finger_law_data(packed: np.ndarray) -> tuple:
+    """The tuple :func:`pack_finger_law` packed into ``packed``: views of it."""
+    n, d = int(packed[_N]), int(packed[_D])
+    start = _ARRAYS
+    goals = packed[start : start + n * d].reshape((n, d))
+    start += n * d
+    dmin2 = packed[start : start + n]
+    dmax2 = packed[start + n : start + 2 * n]
+    half = packed[start + 2 * n : start + 3 * n]
+    half2 = packed[start + 3 * n : start + 4 * n]
+    center = packed[start + 4 * n : start + 5 * n]
+    axis = packed[start + 5 * n : start + 8 * n].reshape((n, 3))
+    return (
+        goals,
+        dmin2,
+        dmax2,
+        half,
+        half2,
+        center,
+        axis,
+        int(packed[_MODE]),
+        packed[_SPACING2],
+        packed[_K],
+    )
 
 
 @njit(cache=True)

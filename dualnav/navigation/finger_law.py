@@ -46,6 +46,10 @@ class FingerLaw:
         goals: targets relative to the hand [m], shape ``(n, d)``, read-only.
         names: finger names, used in factor names such as ``"finger index: d_max"``.
         n_fingers: ``n``.
+        kernel_args: the law's data for the compiled law (``finger_kernel.finger_phi``'s
+            ``law``), read-only views of ``packed_args``.
+        packed_args: the same data as one read-only float array, for compiled callers
+            (``finger_kernel.finger_law_data`` reads the tuple back from it).
     """
 
     _dim = 2
@@ -111,7 +115,8 @@ class FingerLaw:
         self._snames = tuple(
             tuple(f"finger {m}: spacing to finger {o}" for o in names) for m in names
         )
-        self.kernel_args = self._kernel_args()
+        # the law's data for the compiled code, as one array and as the tuple of its views
+        self.packed_args, self.kernel_args = finger_kernel.pack_finger_law(*self._kernel_args())
 
     def _kernel_args(self) -> tuple[Any, ...]:
         """The law's data for :func:`~dualnav.navigation.finger_kernel.finger_phi`.
@@ -121,7 +126,7 @@ class FingerLaw:
         n = self.n_fingers
         array = np.array
         return (
-            np.ascontiguousarray(self.goals),
+            self.goals,
             array(self._dmin2, dtype=float),
             array(self._dmax2, dtype=float),
             array(self._half, dtype=float),
