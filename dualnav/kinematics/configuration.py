@@ -248,7 +248,7 @@ class Configuration:
             q: new configuration, shape ``(nq,)``; ``None`` recomputes at the current one.
         """
         self._set_q(self._q if q is None else q)
-        pin.computeJointJacobians(self.model, self.data, self._q)
+        pin.computeJointJacobians(self.model, self._data, self._q)
         self._joints_fresh = True
 
     def update_placements(self, q: FloatArray) -> None:
@@ -258,7 +258,7 @@ class Configuration:
         :func:`dualnav.kinematics.safe_step` checks constraints this way).
         """
         self._set_q(q)
-        pin.framesForwardKinematics(self.model, self.data, self._q)  # one call, not two
+        pin.framesForwardKinematics(self.model, self._data, self._q)  # one call, not two
         self._joints_fresh = False
         if self._placement_copy is None:  # the view reads them: up to date
             self._positions = None
@@ -329,7 +329,7 @@ class Configuration:
         return self._placements
 
     def _refresh_placements(self) -> None:
-        pin.updateFramePlacements(self.model, self.data)
+        pin.updateFramePlacements(self.model, self._data)
         placements = self._placement_copy
         if placements is not None:  # Pinocchio's layout is not ours: copy frame by frame
             for frame, placement in enumerate(self.data.oMf):
@@ -378,7 +378,7 @@ class Configuration:
 
     def _joints_ready(self) -> None:
         if not self._joints_fresh:
-            pin.computeJointJacobians(self.model, self.data, self._q)
+            pin.computeJointJacobians(self.model, self._data, self._q)
             self._joints_fresh = True
 
     def joint_jacobians(self) -> FloatArray:

@@ -172,7 +172,8 @@ class PreparedIK:
         if safety:
             # x lies within every limit's bounds here (clipped, or zero)
             q_next, scale = self.safety.step(configuration, x, dt, max_halvings)
-            x = scale * x
+            if scale != 1.0:  # x is this call's own array
+                x = scale * x
         return IKResult.from_solver(  # x: a finite float (nv,) array, checked above
             x,
             status,
