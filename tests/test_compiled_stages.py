@@ -212,6 +212,14 @@ def test_the_one_call_tick_reads_what_the_stages_wrote_into_the_tasks_own_arrays
         assert_same_tick(a, b)
         q = a.q_next
     assert taken[0] == before + 6
+    # the same array made read-only in place (numba would refuse the call): the stages
+    for controller in (fused, staged):
+        controller.posture_task.compiled_parameters.flags.writeable = False
+    for _ in range(3):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    assert taken[0] == before + 6
 
 
 def test_the_one_call_tick_sees_what_is_changed_between_ticks():

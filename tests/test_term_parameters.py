@@ -261,6 +261,12 @@ def test_the_safety_steps_compiled_check_gives_compute_margins_values_and_defers
         - fingers.compute_margins(configuration),
         0.5,
     )
+    # the set margins read back from the overriding values, after the QP stored its own
+    shifted.compute_qp_inequalities(configuration, DT)
+    fingers.compute_qp_inequalities(configuration, DT)
+    assert not np.allclose(
+        shifted.compute_set_margins(configuration), fingers.compute_set_margins(configuration)
+    )
 
 
 def test_the_safety_step_refuses_a_negative_or_fractional_number_of_halvings():

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from numba import njit
+from numba.core.errors import TypingError
 
 from dualnav.control.targets import HANDS_DONE, finger_commands, hand_commands
 from dualnav.kinematics.qp_unconstrained import bounded_minimizer
@@ -283,20 +284,24 @@ class CompiledTick:
             np.empty((n_h, 3)),
         )
         positions, finger_controls = np.empty((n_f, 3)), np.zeros((n_f, owner._finger_dim))
-        code, term_status, term = commands_and_qp(
-            placements,
-            joint,
-            q,
-            damping,
-            states,
-            controls,
-            phi,
-            goals,
-            np.empty(n_h, dtype=np.int64),
-            positions,
-            finger_controls,
-            *self._arguments,
-        )
+        try:
+            code, term_status, term = commands_and_qp(
+                placements,
+                joint,
+                q,
+                damping,
+                states,
+                controls,
+                phi,
+                goals,
+                np.empty(n_h, dtype=np.int64),
+                positions,
+                finger_controls,
+                *self._arguments,
+            )
+        except TypingError:  # an array kept above changed in place (made read-only): numba
+            self._arguments = None  # refuses it before running; the stages, until a new key
+            return None
         if code not in (SOLVED, ASSEMBLED):
             return None
         problem.compiled_assembled(config, dt, term_status, term)

@@ -124,8 +124,10 @@ def placement_view(data: pin.Data, nframes: int) -> FloatArray | None:
     return np.frombuffer(memoryview(buffer).toreadonly(), dtype=np.float64).reshape(nframes, 12)
 
 
-def jacobian_view(data: pin.Data) -> FloatArray:
+def jacobian_view(data: pin.Data) -> FloatArray | None:
     """A read-only ``(6, nv)`` view of ``data.J`` (column-major, as Pinocchio stores it).
+
+    ``None`` if its memory is not laid out so (or it is empty).
 
     Like :func:`placement_view`'s, its base keeps ``data`` alive; it stays valid as long as
     ``data.J`` is not resized (Pinocchio's algorithms never resize it).
@@ -133,7 +135,7 @@ def jacobian_view(data: pin.Data) -> FloatArray:
     jacobians = data.J  # eigenpy's view of the Eigen matrix: it would not keep data alive
     rows, cols = jacobians.shape
     if jacobians.size == 0 or jacobians.strides != (8, 8 * rows):
-        return np.asfortranarray(jacobians)  # pragma: no cover - Pinocchio's own layout
+        return None  # pragma: no cover - not Pinocchio's layout: the caller copies
     buffer = (ctypes.c_double * jacobians.size).from_address(jacobians.ctypes.data)
     buffer.owner = data
     flat = np.frombuffer(memoryview(buffer).toreadonly(), dtype=np.float64)
@@ -386,11 +388,17 @@ class Configuration:
 
         ``J^v_O`` is the velocity of the point at the world origin. A view of Pinocchio's
         ``data.J`` (column-major, no copy): up to date, overwritten in place at the next
-        update (as :meth:`placements`); copy it to keep it.
+        update (as :meth:`placements`); copy it to keep it. (NumPy products with it may
+        differ in the last bits from a C-ordered copy's: another BLAS routine runs.)
         """
         self._joints_ready()
         if self._joint_jacobians is None:
-            self._joint_jacobians = jacobian_view(self._data)
+            view = jacobian_view(self._data)
+            if view is None:  # pragma: no cover - another layout: a read-only copy per call
+                copy = np.asfortranarray(self._data.J).copy(order="F")
+                copy.flags.writeable = False
+                return copy
+            self._joint_jacobians = view
         return self._joint_jacobians
 
     def support_mask(self, frame: Frame) -> FloatArray:

@@ -112,14 +112,12 @@ class SafetyCheck:
         self._first = np.empty(start)
         self._model = configuration.model
 
-    def candidate_margins(
-        self, candidate: Configuration, out: FloatArray | None = None
-    ) -> FloatArray:
-        """Every limit's margins at ``candidate``, concatenated, shape ``(p,)``.
+    def candidate_margins(self, candidate: Configuration) -> FloatArray:
+        """Every limit's margins at ``candidate``, concatenated, shape ``(p,)`` (a new array)."""
+        return self._margins_into(candidate, None)
 
-        Into ``out`` (a float array of that shape) when the compiled margins are used and
-        it is given; else a new array.
-        """
+    def _margins_into(self, candidate: Configuration, out: FloatArray | None) -> FloatArray:
+        """:meth:`candidate_margins`, into ``out`` (this object's own scratch) if it fits."""
         if candidate.model is not self._model:
             self._bind(candidate)
         functions = self._functions
@@ -151,7 +149,7 @@ class SafetyCheck:
         candidate = configuration.scratch()
         q_next = configuration.integrate(velocity, dt)
         candidate.update_placements(q_next)
-        margins = self.candidate_margins(candidate, self._first)  # read in this call only
+        margins = self._margins_into(candidate, self._first)  # read in this call only
         if _all_nonnegative(margins):  # >= floor, which is <= 0 (a NaN margin is neither)
             return q_next, 1.0
         scale = 1.0

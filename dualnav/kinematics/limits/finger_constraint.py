@@ -349,10 +349,9 @@ class FingerConstraint(BoundParameters, BarrierLimit):
         ``\theta^2 = d_\theta^2 - c_3``, :func:`set_margins`), so after the tick's QP this
         costs one compiled loop over the fingertips.
         """
-        values = self._values.get(configuration)  # read only here: no copy needed
         margins = np.empty((len(self.fingertips), 3))
         set_margins(
-            self.compute_margins(configuration) if values is None else values,  # type: ignore[arg-type]
+            self.compute_margins(configuration),  # a subclass's or an instance's too
             self._kinds,
             self._d_min,
             self._d_max,
