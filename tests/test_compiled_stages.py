@@ -287,6 +287,31 @@ def test_a_solution_handed_to_solve_ik_is_checked_as_a_solvers():
     result = solve_ik(*args, solution=bad, **kwargs)
     assert "violates the constraints" in result.info.reason
     assert np.all(result.velocity <= problem.ub) and np.all(result.velocity >= problem.lb)
+    # a solution checked where it was found (the one call's): judged as a solver's
+    from dualnav.kinematics import CheckedSolution
+    from dualnav.kinematics.qp import ACTIVE_TOLERANCE
+    from dualnav.kinematics.qp_problem import slacks_and_clip
+
+    for x, expected in ((good.velocity.copy(), good.velocity), (bad.copy(), None)):
+        slacks = np.empty(2 * x.size + problem.h.size)
+        violation, active = slacks_and_clip(
+            x, problem.lb, problem.ub, problem.G, problem.h, ACTIVE_TOLERANCE, slacks
+        )
+        checked = solve_ik(*args, solution=CheckedSolution(x, slacks, violation, active), **kwargs)
+        if expected is not None:
+            assert np.array_equal(checked.velocity, expected) and not checked.info.reason
+            assert checked.info.active == good.info.active
+        else:
+            assert checked.info.reason == result.info.reason
+            assert np.array_equal(checked.velocity, result.velocity)
+    nan = np.full(problem.c.size, np.nan)
+    slacks = np.empty(2 * nan.size + problem.h.size)
+    violation, active = slacks_and_clip(
+        nan, problem.lb, problem.ub, problem.G, problem.h, ACTIVE_TOLERANCE, slacks
+    )
+    nonfinite = solve_ik(*args, solution=CheckedSolution(nan, slacks, violation, active), **kwargs)
+    assert "non-finite solution" in nonfinite.info.reason
+    assert np.isfinite(nonfinite.velocity).all()
 
 
 def test_the_one_call_tick_still_applies_after_another_problem_used_its_tasks():

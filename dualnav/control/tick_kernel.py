@@ -34,6 +34,8 @@ from numba import njit
 from numba.core.errors import TypingError
 
 from dualnav.control.targets import HANDS_DONE, finger_commands, hand_commands
+from dualnav.kinematics.qp import ACTIVE_TOLERANCE, CheckedSolution
+from dualnav.kinematics.qp_problem import slacks_and_clip
 from dualnav.kinematics.qp_unconstrained import bounded_minimizer
 from dualnav.kinematics.term_kernel import assemble_terms, gather_parameters
 from dualnav.kinematics.term_plan import OK
@@ -98,6 +100,8 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     factor: np.ndarray,
     last: np.ndarray,
     x: np.ndarray,
+    slacks: np.ndarray,
+    tolerance: float,
     parameters: tuple,
     layout: np.ndarray,
     ints: np.ndarray,
@@ -112,7 +116,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
     ub: np.ndarray,
     values: np.ndarray,
     columns: np.ndarray,
-) -> tuple[int, int, int]:
+) -> tuple[int, int, int, float, int]:
     r"""The hands' and fingertips' stages, then the QP's assembly and its minimizer.
 
     Args:
@@ -133,6 +137,9 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         minimize: try the minimizer (the solver's own first pass: ``daqp``'s).
         factor, last, x: :func:`~dualnav.kinematics.qp_unconstrained.bounded_minimizer`'s
             scratch ``(nv, nv)``, ``(nv,)`` and its output ``(nv,)``.
+        slacks, tolerance: output ``(2 nv + m,)`` and the active tolerance of the check
+            of the minimizer's solution (:func:`~dualnav.kinematics.qp_problem.slacks_and_clip`,
+            which clips ``x``: :func:`~dualnav.kinematics.solve_ik`'s check of a solution).
         parameters: every term's owner's ``compiled_parameters`` (among them the arrays
             the stages wrote to), copied into ``live`` after the stages
             (:func:`~dualnav.kinematics.term_kernel.gather_parameters`).
@@ -141,9 +148,11 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
             (:meth:`~dualnav.kinematics.IKProblem.compiled_inputs`).
 
     Returns:
-        ``(code, status, term)``: :data:`SOLVED` (the QP's solution in ``x``),
-        :data:`ASSEMBLED` or the stage that did not finish;
-        ``assemble_terms``' ``(status, term)`` (``(OK, -1)`` unless :data:`TERM_FAILED`).
+        ``(code, status, term, violation, active)``: :data:`SOLVED` (the QP's solution in
+        ``x``, its slacks in ``slacks``), :data:`ASSEMBLED` or the stage that did not
+        finish; ``assemble_terms``' ``(status, term)`` (``(OK, -1)`` unless
+        :data:`TERM_FAILED`); ``slacks_and_clip``'s ``(violation, active)`` for
+        :data:`SOLVED` (else ``(0, 0)``).
     """
     done = hand_commands(
         placements,
@@ -159,10 +168,10 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         hand_status,
     )
     if done != HANDS_DONE:
-        return HANDS_HELD, OK, -1
+        return HANDS_HELD, OK, -1, 0.0, 0
     for i in range(hand_status.shape[0]):
         if hand_status[i] != 0:  # the law's OK: every hand evaluated
-            return HANDS_HELD, OK, -1
+            return HANDS_HELD, OK, -1, 0.0, 0
     if finger_commands(
         placements,
         tips,
@@ -181,7 +190,7 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         finger_values,
         finger_others,
     ):
-        return FINGERS_HELD, OK, -1
+        return FINGERS_HELD, OK, -1, 0.0, 0
     # every task's parameters (with what the stages wrote) into the assembly's copy of them
     gather_parameters(parameters, layout, live)
     status, term = assemble_terms(
@@ -205,10 +214,11 @@ def commands_and_qp(  # noqa: D417 - the arguments are the three functions', des
         columns,
     )
     if status != OK:
-        return TERM_FAILED, status, term
+        return TERM_FAILED, status, term, 0.0, 0
     if minimize and bounded_minimizer(P, c, G, h, lb, ub, factor, last, x):
-        return SOLVED, OK, -1
-    return ASSEMBLED, OK, -1
+        violation, active = slacks_and_clip(x, lb, ub, G, h, tolerance, slacks)
+        return SOLVED, OK, -1, violation, active
+    return ASSEMBLED, OK, -1, 0.0, 0
 
 
 class CompiledTick:
@@ -230,6 +240,7 @@ class CompiledTick:
         self._minimizer = (np.empty((nv, nv)), np.empty(nv, dtype=np.int64), np.empty(nv))
         self._key: tuple = ()  # what the arguments below were made of
         self._arguments: tuple | None = None  # None: the call does not apply
+        self._slacks = np.empty(0)  # the slacks of the minimizer's solution (_made's)
 
     def _sources(self, problem: Any, arrays: tuple, backend: Any) -> tuple:
         owner = self.controller
@@ -285,7 +296,7 @@ class CompiledTick:
         )
         positions, finger_controls = np.empty((n_f, 3)), np.zeros((n_f, owner._finger_dim))
         try:
-            code, term_status, term = commands_and_qp(
+            code, term_status, term, violation, active = commands_and_qp(
                 placements,
                 joint,
                 q,
@@ -305,7 +316,10 @@ class CompiledTick:
         if code not in (SOLVED, ASSEMBLED):
             return None
         problem.compiled_assembled(config, dt, term_status, term)
-        solution = self._minimizer[2] if code == SOLVED else None  # solve_ik copies it
+        solution = None
+        if code == SOLVED:  # checked where it was found; the slacks are read at once
+            x = self._minimizer[2].copy()  # the result's own
+            solution = CheckedSolution(x, self._slacks, violation, active)
         finger_phi = owner._finger_status[0].copy()
         return states, controls, phi, goals, positions, finger_controls, finger_phi, solution
 
@@ -325,6 +339,7 @@ class CompiledTick:
         written = [task, *owner.twist_tasks]
         if not parameters or any(id(written_to) not in planned for written_to in written):
             return None
+        self._slacks = np.empty(2 * problem.c.size + problem.h.size)  # the solution's
         return (
             owner._hand_ids,
             tuple(twist.compiled_parameters for twist in owner.twist_tasks),
@@ -342,6 +357,8 @@ class CompiledTick:
             owner.dt,
             backend.first_pass_minimizer,
             *self._minimizer,
+            self._slacks,
+            ACTIVE_TOLERANCE,
             parameters,
             *arrays,
         )

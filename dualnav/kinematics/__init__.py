@@ -31,7 +31,14 @@ from dualnav.kinematics.limits import (
     planar_sector_constraints,
     safety_offsets,
 )
-from dualnav.kinematics.qp import PreparedIK, build_ik, prepare_ik, prepared_ik, solve_ik
+from dualnav.kinematics.qp import (
+    CheckedSolution,
+    PreparedIK,
+    build_ik,
+    prepare_ik,
+    prepared_ik,
+    solve_ik,
+)
 from dualnav.kinematics.qp_problem import IKProblem
 from dualnav.kinematics.safety import safe_step
 from dualnav.kinematics.tasks import (
@@ -46,6 +53,7 @@ from dualnav.kinematics.tasks import (
 
 __all__ = [
     "BarrierLimit",
+    "CheckedSolution",
     "Configuration",
     "FingerConstraint",
     "FingertipCone",

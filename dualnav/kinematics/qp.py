@@ -36,7 +36,7 @@ import math
 import time
 import weakref
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import qpsolvers
@@ -52,7 +52,15 @@ from dualnav.kinematics.tasks.task import Task
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["SPARSE_SOLVERS", "PreparedIK", "build_ik", "prepare_ik", "prepared_ik", "solve_ik"]
+__all__ = [
+    "SPARSE_SOLVERS",
+    "CheckedSolution",
+    "PreparedIK",
+    "build_ik",
+    "prepare_ik",
+    "prepared_ik",
+    "solve_ik",
+]
 
 #: Largest constraint violation [velocity units] accepted from a solver.
 FEASIBILITY_TOLERANCE = 1e-6
@@ -122,7 +130,7 @@ class PreparedIK:
         slack_weight: float = 1e4,
         max_halvings: int = 8,
         assembled: bool = False,
-        solution: FloatArray | None = None,
+        solution: FloatArray | CheckedSolution | None = None,
         **solver_options: Any,
     ) -> IKResult:
         """:func:`solve_ik` on this problem at ``configuration`` (the one it was prepared at).
@@ -134,11 +142,11 @@ class PreparedIK:
         if not assembled:
             problem.assemble(configuration, dt, damping)
         start = time.perf_counter()
-        x: FloatArray | None
+        found: FloatArray | CheckedSolution | None
         if assembled and solution is not None:
-            x, reason = solution, ""
+            found, reason = solution, ""
         else:
-            x, reason = backend.solve(
+            found, reason = backend.solve(
                 problem.P,
                 problem.c,
                 problem.G,
@@ -147,7 +155,7 @@ class PreparedIK:
                 problem.ub,
                 problem.structure,
             )
-        x, reason, active = _checked(problem, solver, x, reason)
+        x, reason, active = _checked(problem, solver, found, reason)
         status, max_slack = OPTIMAL, 0.0
         if x is None and not problem.hard_rows.all():
             P, c, G, h, lb, ub = problem.relaxed(slack_weight)
@@ -260,8 +268,27 @@ def build_ik(
     )
 
 
+class CheckedSolution(NamedTuple):
+    """An assembled problem's solution with its check made by compiled code.
+
+    What :meth:`~dualnav.kinematics.IKProblem.check_and_clip` computes, computed where the
+    solution was found (``qp_problem.slacks_and_clip`` on ``x`` with
+    :data:`ACTIVE_TOLERANCE`, as :func:`_checked` calls it): :meth:`PreparedIK.solve`
+    then judges it as any solver's (``solution=``), without a second pass.
+    """
+
+    #: the solution, clipped to the bounds: the caller's own array, kept by the result
+    x: FloatArray
+    #: its slacks ``[x - lb, ub - x, h - G x]`` before the clip, ``(2 nv + m,)``
+    slacks: FloatArray
+    #: the largest violation (``inf``: ``x`` not finite)
+    violation: float
+    #: the number of slacks ``<= ACTIVE_TOLERANCE``
+    active: int
+
+
 def _checked(
-    problem: IKProblem, solver: str, x: FloatArray | None, reason: str
+    problem: IKProblem, solver: str, x: FloatArray | CheckedSolution | None, reason: str
 ) -> tuple[FloatArray | None, str, tuple[str, ...]]:
     """``(x, reason, active)``, ``x = None`` if missing, non-finite or violating the limits.
 
@@ -270,10 +297,14 @@ def _checked(
     """
     if x is None:
         return None, reason, ()
-    x = np.array(x, dtype=float)  # ours to clip (a solver may hand out its own buffer)
-    if x.shape != problem.c.shape:
-        return None, f"{solver} returned a solution of shape {x.shape}", ()
-    _, violation, active = problem.check_and_clip(x, ACTIVE_TOLERANCE)
+    if isinstance(x, CheckedSolution):  # its slacks computed where it was found
+        x, slacks, violation, count = x
+        active = problem.active_names(slacks, count, ACTIVE_TOLERANCE)
+    else:
+        x = np.array(x, dtype=float)  # ours to clip (a solver may hand out its own buffer)
+        if x.shape != problem.c.shape:
+            return None, f"{solver} returned a solution of shape {x.shape}", ()
+        _, violation, active = problem.check_and_clip(x, ACTIVE_TOLERANCE)
     if violation == math.inf:
         return None, f"{solver} returned a non-finite solution", ()
     if violation > FEASIBILITY_TOLERANCE:
@@ -327,7 +358,7 @@ def solve_ik(
     slack_weight: float = 1e4,
     max_halvings: int = 8,
     assembled: bool = False,
-    solution: FloatArray | None = None,
+    solution: FloatArray | CheckedSolution | None = None,
     **solver_options: Any,
 ) -> IKResult:
     r"""Solve the QP of one tick with the infeasibility policy and the safety step.
@@ -356,7 +387,8 @@ def solve_ik(
         solution: with ``assembled``, the assembled problem's solution as the caller found
             it (the compiled minimizer of :mod:`~dualnav.kinematics.qp_unconstrained`):
             checked as a solver's would be (shape, finite, every bound and row), and the
-            solver not called; ``None``: the solver solves it.
+            solver not called; or a :class:`CheckedSolution`, whose check the caller's
+            compiled code made (judged the same way); ``None``: the solver solves it.
         **solver_options: passed to the backend, over :data:`SOLVER_OPTIONS`.
 
     Returns:

@@ -480,10 +480,14 @@ class IKProblem:
             )
         out = np.empty(2 * nv + self.h.size)
         violation, count = slacks_and_clip(x, self.lb, self.ub, self.G, self.h, tolerance, out)
+        return out, violation, self.active_names(out, count, tolerance)
+
+    def active_names(self, slacks: FloatArray, count: int, tolerance: float) -> tuple[str, ...]:
+        """The names of the ``count`` slacks ``<= tolerance`` (:func:`slacks_and_clip`'s)."""
         if not count:
-            return out, violation, ()
+            return ()
         names = self.names
-        return out, violation, tuple(names[i] for i in np.flatnonzero(out <= tolerance))
+        return tuple(names[i] for i in np.flatnonzero(slacks <= tolerance))
 
     def relaxed(self, slack_weight: float) -> tuple[FloatArray, ...]:
         r"""``(P, c, G, h, lb, ub)`` of the slack-relaxed problem (:mod:`~dualnav.kinematics.qp`).
