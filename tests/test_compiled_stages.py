@@ -304,6 +304,15 @@ def test_a_solution_handed_to_solve_ik_is_checked_as_a_solvers():
         else:
             assert checked.info.reason == result.info.reason
             assert np.array_equal(checked.velocity, result.velocity)
+    # arrays not of the problem's sizes or types: checked as a solver's solution instead
+    for malformed in (
+        CheckedSolution(bad.copy(), np.empty(3), 0.0, 5),
+        CheckedSolution(bad.tolist(), slacks, 0.0, 0),
+        CheckedSolution(bad.copy(), slacks, float("nan"), 0),
+    ):
+        judged = solve_ik(*args, solution=malformed, **kwargs)
+        assert judged.info.reason == result.info.reason
+        assert np.array_equal(judged.velocity, result.velocity)
     nan = np.full(problem.c.size, np.nan)
     slacks = np.empty(2 * nan.size + problem.h.size)
     violation, active = slacks_and_clip(

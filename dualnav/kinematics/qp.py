@@ -274,7 +274,9 @@ class CheckedSolution(NamedTuple):
     What :meth:`~dualnav.kinematics.IKProblem.check_and_clip` computes, computed where the
     solution was found (``qp_problem.slacks_and_clip`` on ``x`` with
     :data:`ACTIVE_TOLERANCE`, as :func:`_checked` calls it): :meth:`PreparedIK.solve`
-    then judges it as any solver's (``solution=``), without a second pass.
+    then judges it as any solver's (``solution=``), without a second pass. Its values are
+    trusted as that check's (a ``violation`` understated is not found out); arrays not of
+    the problem's sizes and types get the solver's check instead.
     """
 
     #: the solution, clipped to the bounds: the caller's own array, kept by the result
@@ -287,6 +289,20 @@ class CheckedSolution(NamedTuple):
     active: int
 
 
+def _well_formed(problem: IKProblem, solution: CheckedSolution) -> bool:
+    """Whether ``solution``'s arrays are of this problem's sizes, as the compiled check's."""
+    x, slacks = solution.x, solution.slacks
+    return (
+        type(x) is np.ndarray
+        and x.dtype == np.float64
+        and x.shape == problem.c.shape
+        and x.flags.writeable
+        and type(slacks) is np.ndarray
+        and slacks.shape == (2 * x.size + problem.h.size,)
+        and solution.violation >= 0.0  # not NaN
+    )
+
+
 def _checked(
     problem: IKProblem, solver: str, x: FloatArray | CheckedSolution | None, reason: str
 ) -> tuple[FloatArray | None, str, tuple[str, ...]]:
@@ -297,10 +313,12 @@ def _checked(
     """
     if x is None:
         return None, reason, ()
-    if isinstance(x, CheckedSolution):  # its slacks computed where it was found
-        x, slacks, violation, count = x
+    if isinstance(x, CheckedSolution) and _well_formed(problem, x):
+        x, slacks, violation, count = x  # its slacks computed where it was found
         active = problem.active_names(slacks, count, ACTIVE_TOLERANCE)
     else:
+        if isinstance(x, CheckedSolution):  # not as slacks_and_clip leaves it: checked here
+            x = x.x
         x = np.array(x, dtype=float)  # ours to clip (a solver may hand out its own buffer)
         if x.shape != problem.c.shape:
             return None, f"{solver} returned a solution of shape {x.shape}", ()
