@@ -914,6 +914,19 @@ def _grasp_controller():
     return Controller(_bimanual(), load_robot_scenario("grasp"))
 
 
+def _changed(dt=None, damping=None):
+    """A new grasp controller with its dt or its QP damping changed after construction."""
+    from dataclasses import replace
+
+    controller = _grasp_controller.__wrapped__()
+    if dt is not None:
+        controller.dt = dt
+    if damping is not None:
+        qp = {**controller.scenario.qp, "damping": damping}
+        controller.scenario = replace(controller.scenario, qp=qp)
+    return controller
+
+
 def _q_with(index: int, value: float) -> np.ndarray:
     q = _grasp_controller().q0.copy()
     q[index] = value
@@ -1046,6 +1059,24 @@ API_CASES = [
         lambda: _grasp_controller().step(np.zeros((26, 1))),
         InvalidParameter,
         ["q has shape (26, 1)", "expected (26,)"],
+    ),
+    (
+        "step-dt-zero",
+        lambda: _changed(dt=0.0).step(_grasp_controller().q0),
+        InvalidParameter,
+        ["dt = 0.0", "finite control period > 0"],
+    ),
+    (
+        "step-dt-str",
+        lambda: _changed(dt="x").step(_grasp_controller().q0),
+        InvalidParameter,
+        ["dt = 'x'", "finite control period > 0"],
+    ),
+    (
+        "step-damping-str",
+        lambda: _changed(damping="x").step(_grasp_controller().q0),
+        InvalidParameter,
+        ["damping = 'x'", "expected a finite value >= 0"],
     ),
     (
         "step-q-nan",

@@ -497,9 +497,14 @@ class Controller:
 
         Raises:
             InvalidParameter: ``q`` has the wrong shape or is not finite, or puts a hand's
-                heading axis normal to the work plane (its heading is undefined, §D.1).
+                heading axis normal to the work plane (its heading is undefined, §D.1);
+                ``dt`` (if changed after construction) is not a finite period > 0.
         """
         start = time.perf_counter()
+        dt = self.dt  # the laws divide by it before the QP checks it
+        if not (type(dt) is float and 0.0 < dt < math.inf):
+            if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+                raise InvalidParameter(f"dt = {dt!r}: expected a finite control period > 0 [s]")
         q = checked_configuration(q, self.robot.model)
         config = self.configuration
         config.update(q)

@@ -73,8 +73,16 @@ def _step_error(dt: Any, damping: Any) -> InvalidParameter | None:
 
 
 def _is_finite(value: Any) -> bool:
-    """``math.isfinite`` for Python numbers (a tenth of numpy's cost), numpy's for the rest."""
-    return math.isfinite(value) if isinstance(value, (int, float)) else bool(np.isfinite(value))
+    """``math.isfinite`` for Python numbers (a tenth of numpy's cost), numpy's for the rest.
+
+    ``False`` for what is not one number (a string, an array of several).
+    """
+    if isinstance(value, (int, float)):
+        return math.isfinite(value)
+    try:
+        return bool(np.isfinite(value))
+    except (TypeError, ValueError):
+        return False
 
 
 @njit(cache=True)
