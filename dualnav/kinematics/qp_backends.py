@@ -9,8 +9,9 @@ from dense arrays that the caller overwrites in place every tick, and reports ``
 or ``(None, reason)``; it never raises. A backend is told when the problem's dimensions
 change (``structure``), which is when a persistent solver is set up again.
 
-* ``daqp``: the unconstrained minimizer first, when it is feasible (the solution then,
-  found in one compiled pass: :mod:`~dualnav.kinematics.qp_unconstrained`); else
+* ``daqp``: the minimizer with its violated bounds held first, when it is the solution
+  (KKT conditions met, found in one compiled pass:
+  :func:`~dualnav.kinematics.qp_unconstrained.bounded_minimizer`); else
   ``daqp.solve`` on preallocated bound and sense arrays (a dual active-set method: exact,
   and on these problems cheaper than its ``daqp.Model`` with updates, whose
   refactorization costs more than a fresh setup).
@@ -109,9 +110,9 @@ class Backend:
 class DaqpBackend(Backend):
     """DAQP's ``daqp.solve`` with bounds and senses preallocated once per structure.
 
-    The unconstrained minimizer is tried first (:func:`unconstrained_minimizer`): when it
-    satisfies every bound and row it is the solution, and DAQP is not called (its first
-    iteration would return the same point, after a set-up that costs three times more).
+    The minimizer with its violated bounds held is tried first (:func:`bounded_minimizer`):
+    when it meets the KKT conditions it is the solution, and DAQP is not called (its first
+    iterations would return the same point, after a set-up that costs three times more).
     """
 
     first_pass_minimizer = True
@@ -133,7 +134,7 @@ class DaqpBackend(Backend):
         self._upper = np.empty(n + m)
         self._lower = np.full(n + m, -DAQP_INFINITY)
         self._sense = np.zeros(n + m, dtype=c_int)
-        # the unconstrained minimizer's factor, envelope and result
+        # the minimizer's factor, envelope and result
         self._factor, self._last, self._x = np.empty((n, n)), np.empty(n, np.int64), np.empty(n)
         self._shapes = ((n, n), (n,), (m, n), (m,), (n,), (n,))  # P, c, G, h, lb, ub
 

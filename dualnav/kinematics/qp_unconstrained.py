@@ -13,8 +13,10 @@ every bound and row (:math:`G R^{-1}`), which is most of its time on dualnav's t
 where the joint limits and the fingertip rows are usually inactive (the arms and fingers
 inside their sets; ``benchmarks/tick.py``). :func:`unconstrained_minimizer` computes
 :math:`x^*` by a Cholesky factorization :math:`P = U^T U` and two triangular solves, then
-checks it against every bound and row, in one compiled pass; the backend calls the solver
-only when it returns ``False``.
+checks it against every bound and row, in one compiled pass. :func:`bounded_minimizer`,
+what the ``daqp`` backend and the tick's one call try before the solver, goes on from
+:math:`x^*` by holding the bounds it violates (a primal active-set step on bounds only);
+the solver is called only when it returns ``False``.
 
 :math:`P = \mu I + \sum_t J_t^T W_t J_t` is sparse: a hand's rows move its arm's joints, a
 fingertip's rows its finger's joints, the posture row one joint. The factorization works

@@ -35,6 +35,10 @@ class PostureTask(BoundParameters, Task):
         reference: reference configuration ``q_{ref}``, shape ``(nq,)``.
         cost: weight per velocity coordinate, scalar or ``(nv,)`` (0 frees a joint).
         gain: proportional gain ``K`` [1/s].
+
+    Its dimension is the model's ``nv``, known when the task first meets a configuration
+    (its first evaluation or solve): the arrays ``reference`` and ``cost`` return are its
+    own from then on; arrays taken from them before are replaced then (take them after).
     """
 
     def __init__(
