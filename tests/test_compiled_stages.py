@@ -130,6 +130,15 @@ def assert_same_tick(a, b) -> None:
     )
 
 
+def same_ticks(fused: Controller, staged: Controller, q: np.ndarray, count: int) -> object:
+    """``count`` ticks of both controllers from ``q``, each the same; the last one."""
+    for _ in range(count):
+        a, b = fused.step(q), staged.step(q)
+        assert_same_tick(a, b)
+        q = a.q_next
+    return a
+
+
 @pytest.mark.parametrize(
     ("robot", "scenario", "solver"),
     [
@@ -145,10 +154,7 @@ def test_the_one_call_tick_is_the_stage_by_stage_tick(robot, scenario, solver):
     fused, staged, taken = fused_and_staged(robot, text)
     assert fused.scenario.solver == solver
     q = fused.q0
-    for _ in range(60):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    q = same_ticks(fused, staged, q, 60).q_next
     # the first tick lays the QP out; every later one is a single call
     assert taken[0] == 59
 
@@ -189,36 +195,24 @@ def test_the_one_call_tick_reads_what_the_stages_wrote_into_the_tasks_own_arrays
         task.compiled_parameters = task.compiled_parameters.copy()
         task._rebind_parameters(own_copy=False)
     before = taken[0]
-    for _ in range(3):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    q = same_ticks(fused, staged, q, 3).q_next
     assert taken[0] == before + 3
     # parameters the call cannot copy as they are (a list): the stages' copy reads them
     for controller in (fused, staged):
         posture = controller.posture_task
         posture.compiled_parameters = (1.5 * posture.compiled_parameters).tolist()
-    for _ in range(3):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    q = same_ticks(fused, staged, q, 3).q_next
     assert taken[0] == before + 3
     # and back to an array: the call again, reading the new values
     for controller in (fused, staged):
         posture = controller.posture_task
         posture.compiled_parameters = np.array(posture.compiled_parameters)
-    for _ in range(3):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    q = same_ticks(fused, staged, q, 3).q_next
     assert taken[0] == before + 6
     # the same array made read-only in place (numba would refuse the call): the stages
     for controller in (fused, staged):
         controller.posture_task.compiled_parameters.flags.writeable = False
-    for _ in range(3):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    q = same_ticks(fused, staged, q, 3).q_next
     assert taken[0] == before + 6
 
 
@@ -234,7 +228,8 @@ def test_the_one_call_tick_sees_what_is_changed_between_ticks():
     held_costs = [c.hold_tasks[0].cost for c in (fused, staged)]
     q = fused.q0
     for _ in range(5):
-        a, b = fused.step(q), staged.step(q)
+        a = fused.step(q)
+        staged.step(q)
         q = a.q_next
     for controller, held in zip((fused, staged), held_costs, strict=True):
         first = controller.hand_names[0]
@@ -246,12 +241,9 @@ def test_the_one_call_tick_sees_what_is_changed_between_ticks():
         controller.dt = 0.5 * controller.dt
         held *= 2.0  # in place: the task reads it
     before = taken[0]
-    for _ in range(10):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    last = same_ticks(fused, staged, q, 10)
     assert taken[0] == before + 10
-    assert np.allclose(a.hand_goals[0], [0.2, 0.1, -3.0])
+    assert np.allclose(last.hand_goals[0], [0.2, 0.1, -3.0])
     assert fused.hold_tasks[0].cost is held_costs[0]
 
 
@@ -329,13 +321,11 @@ def test_the_one_call_tick_still_applies_after_another_problem_used_its_tasks():
     fused, staged, taken = fused_and_staged("dualnav-bimanual", builtin_text("robot", "grasp"))
     q = fused.q0
     for _ in range(3):
-        a, b = fused.step(q), staged.step(q)
+        a = fused.step(q)
+        staged.step(q)
         q = a.q_next
     other = Configuration(fused.robot.model, q=fused.q0)
     solve_ik(other, fused.tasks, fused.limits, fused.dt)  # the same tasks, another problem
     before = taken[0]
-    for _ in range(5):
-        a, b = fused.step(q), staged.step(q)
-        assert_same_tick(a, b)
-        q = a.q_next
+    q = same_ticks(fused, staged, q, 5).q_next
     assert taken[0] == before + 5
